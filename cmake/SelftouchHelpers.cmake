@@ -1,0 +1,110 @@
+# Shared build settings and helper functions for selftouch.
+
+find_program(SELFTOUCH_CCACHE ccache)
+if(SELFTOUCH_CCACHE)
+  set(CMAKE_C_COMPILER_LAUNCHER ${SELFTOUCH_CCACHE})
+  set(CMAKE_CXX_COMPILER_LAUNCHER ${SELFTOUCH_CCACHE})
+endif()
+
+option(SELFTOUCH_SANITIZE "Build host code with AddressSanitizer + UndefinedBehaviorSanitizer" OFF)
+option(SELFTOUCH_WERROR "Treat warnings as errors (on by default when the CI variable is set)" OFF)
+if(DEFINED ENV{CI} AND NOT "$ENV{CI}" STREQUAL "" AND NOT "$ENV{CI}" STREQUAL "false")
+  set(SELFTOUCH_WERROR ON)
+endif()
+
+# The one warnings target every project target links.
+add_library(selftouch_warnings INTERFACE)
+add_library(selftouch::warnings ALIAS selftouch_warnings)
+target_compile_options(selftouch_warnings INTERFACE
+  -Wall -Wextra -Wpedantic -Wshadow -Wconversion -Wsign-conversion -Wnon-virtual-dtor
+  -Wold-style-cast -Wcast-align -Wnull-dereference -Wdouble-promotion -Wformat=2
+  -Wimplicit-fallthrough -Wmisleading-indentation)
+if(SELFTOUCH_WERROR)
+  target_compile_options(selftouch_warnings INTERFACE -Werror)
+endif()
+
+# Sanitizers for host builds (host-debug preset).
+add_library(selftouch_sanitizers INTERFACE)
+add_library(selftouch::sanitizers ALIAS selftouch_sanitizers)
+if(SELFTOUCH_SANITIZE)
+  target_compile_options(selftouch_sanitizers INTERFACE
+    -fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer)
+  target_link_options(selftouch_sanitizers INTERFACE -fsanitize=address,undefined)
+endif()
+
+# Flags for code that must also run on the MCU: no exceptions, no RTTI.
+add_library(selftouch_freestanding INTERFACE)
+add_library(selftouch::freestanding ALIAS selftouch_freestanding)
+target_compile_options(selftouch_freestanding INTERFACE
+  $<$<COMPILE_LANGUAGE:CXX>:-fno-exceptions -fno-rtti>)
+
+# selftouch_add_library(NAME ALIAS_NAME [STATIC|INTERFACE] SOURCES ...)
+# Every project library links warnings (+ sanitizers on host).
+function(selftouch_project_target target)
+  get_target_property(type ${target} TYPE)
+  if(type STREQUAL "INTERFACE_LIBRARY")
+    return()
+  endif()
+  target_link_libraries(${target} PRIVATE selftouch::warnings)
+  if(NOT SELFTOUCH_FIRMWARE_BUILD)
+    target_link_libraries(${target} PUBLIC selftouch::sanitizers)
+  endif()
+endfunction()
+
+# selftouch_add_test(NAME SOURCES a.cpp b.cpp LIBS x y LABELS unit fil)
+# One GoogleTest executable, its tests registered with CTest individually.
+function(selftouch_add_test name)
+  cmake_parse_arguments(T "" "TIMEOUT" "SOURCES;LIBS;LABELS" ${ARGN})
+  add_executable(${name} ${T_SOURCES})
+  target_link_libraries(${name} PRIVATE ${T_LIBS} GTest::gtest GTest::gmock GTest::gtest_main
+                                        selftouch::warnings selftouch::sanitizers)
+  if(NOT T_TIMEOUT)
+    set(T_TIMEOUT 300)
+  endif()
+  if(NOT T_LABELS)
+    set(T_LABELS unit)
+  endif()
+  include(GoogleTest)
+  gtest_discover_tests(${name}
+    PROPERTIES LABELS "${T_LABELS}" TIMEOUT ${T_TIMEOUT}
+    DISCOVERY_TIMEOUT 60)
+endfunction()
+
+# Benchmarks: every layer adds its Google Benchmark sources; one selftouch-bench binary holds them.
+function(selftouch_add_bench)
+  cmake_parse_arguments(B "" "" "SOURCES;LIBS" ${ARGN})
+  foreach(s ${B_SOURCES})
+    get_filename_component(abs ${s} ABSOLUTE)
+    set_property(GLOBAL APPEND PROPERTY SELFTOUCH_BENCH_SOURCES ${abs})
+  endforeach()
+  set_property(GLOBAL APPEND PROPERTY SELFTOUCH_BENCH_LIBS ${B_LIBS})
+endfunction()
+
+function(selftouch_finalize_bench)
+  get_property(srcs GLOBAL PROPERTY SELFTOUCH_BENCH_SOURCES)
+  get_property(libs GLOBAL PROPERTY SELFTOUCH_BENCH_LIBS)
+  if(NOT srcs)
+    return()
+  endif()
+  add_executable(selftouch-bench ${srcs})
+  target_link_libraries(selftouch-bench PRIVATE ${libs} benchmark::benchmark benchmark::benchmark_main
+                                                selftouch::warnings)
+endfunction()
+
+# CLI subcommands: each layer adds the sources of its `selftouch <cmd>` subcommands; they register
+# themselves through selftouch/app/cli.hpp. One `selftouch` binary holds them all.
+function(selftouch_add_cli_command)
+  cmake_parse_arguments(C "" "" "SOURCES;LIBS" ${ARGN})
+  foreach(s ${C_SOURCES})
+    get_filename_component(abs ${s} ABSOLUTE)
+    set_property(GLOBAL APPEND PROPERTY SELFTOUCH_CLI_SOURCES ${abs})
+  endforeach()
+  set_property(GLOBAL APPEND PROPERTY SELFTOUCH_CLI_LIBS ${C_LIBS})
+endfunction()
+
+function(selftouch_finalize_cli)
+  get_property(srcs GLOBAL PROPERTY SELFTOUCH_CLI_SOURCES)
+  get_property(libs GLOBAL PROPERTY SELFTOUCH_CLI_LIBS)
+  add_executable(selftouch ${CMAKE_SOURCE_DIR}/host/app/main.cpp ${srcs})
+  target_link_libraries(selftouch PRIVATE selftouch::app ${libs} selftouch::warnings selftouch::sanitizers)
+endfunction()

@@ -1,0 +1,16 @@
+# Firmware: portable core + the one HAL contract; the build picks the HAL implementation:
+# board/stm32f405 for the firmware preset, sim/ (host) otherwise.
+foreach(dir hal core)
+  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${dir}/CMakeLists.txt)
+    add_subdirectory(${dir})
+  endif()
+endforeach()
+if(SELFTOUCH_FIRMWARE_BUILD)
+  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/board/stm32f405/CMakeLists.txt)
+    add_subdirectory(board/stm32f405)
+  endif()
+else()
+  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/sim/CMakeLists.txt)
+    add_subdirectory(sim)
+  endif()
+endif()
