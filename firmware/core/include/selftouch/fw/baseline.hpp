@@ -1,0 +1,59 @@
+// Per-taxel baseline: tare on command, drift tracking only while there is no contact, bounded slew.
+//
+// Format: b_i is Q12.16 (counts · 65536). Tracking (frames without contact, after a hold-off since
+// the last contact): b += clamp((v·65536 − b) >> track_shift, ±max_slew_q16). The slew bound makes
+// tracking harmless even if a light contact goes undetected: at the default 256 (1/256 count per
+// frame, ≈ 7.4 counts/s at 1.9 kHz) a held contact is never "learnt" into the baseline while it is
+// detected, and is eroded at most that fast while it is not.
+// Tare: the next `frames` frames are averaged (power of two, ≤ 256) and replace the baseline.
+// Contexts: main loop only. No heap.
+#pragma once
+
+#include <array>
+#include <cstdint>
+
+#include "selftouch/geometry/taxel.hpp"
+
+namespace selftouch::fw {
+
+struct BaselineConfig {
+  std::uint8_t track_shift = 9;        // EMA time constant 2^9 frames (≈ 0.27 s at 1.9 kHz)
+  std::int32_t max_slew_q16 = 256;     // per frame, Q16 counts
+  std::uint16_t holdoff_frames = 380;  // no tracking until 200 ms after the last contact
+  std::uint8_t tare_frames_log2 = 5;   // 32 frames averaged per tare
+};
+
+class Baseline {
+ public:
+  void configure(const BaselineConfig& config) { config_ = config; }
+  [[nodiscard]] const BaselineConfig& config() const { return config_; }
+
+  /// Starts a tare: the next 2^tare_frames_log2 frames become the new baseline.
+  void requestTare();
+  [[nodiscard]] bool taring() const { return tare_remaining_ != 0; }
+  /// True once a tare has completed (before that the pipeline reports no contact).
+  [[nodiscard]] bool valid() const { return valid_; }
+
+  /// Feeds one polarity-corrected frame. `contact` is whether the previous frame had contact.
+  void update(const geometry::TaxelFrame& v, bool contact);
+
+  /// Baseline of taxel i in Q12.16.
+  [[nodiscard]] std::uint32_t q16(int i) const { return b_q16_[static_cast<std::size_t>(i)]; }
+  /// Rounded baseline of taxel i in counts.
+  [[nodiscard]] std::uint16_t counts(int i) const {
+    return static_cast<std::uint16_t>((b_q16_[static_cast<std::size_t>(i)] + 0x8000u) >> 16);
+  }
+  void setQ16(int i, std::uint32_t value) { b_q16_[static_cast<std::size_t>(i)] = value; }
+  [[nodiscard]] std::uint32_t trackedFrames() const { return tracked_frames_; }
+
+ private:
+  BaselineConfig config_{};
+  std::array<std::uint32_t, geometry::kTaxels> b_q16_{};
+  std::array<std::uint32_t, geometry::kTaxels> tare_sum_{};
+  std::uint16_t tare_remaining_ = 0;
+  std::uint16_t since_contact_ = 0;
+  std::uint32_t tracked_frames_ = 0;
+  bool valid_ = false;
+};
+
+}  // namespace selftouch::fw
