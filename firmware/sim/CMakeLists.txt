@@ -11,3 +11,5 @@ add_library(selftouch::fw_sim ALIAS selftouch_fw_sim)
 target_include_directories(selftouch_fw_sim PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(selftouch_fw_sim PUBLIC selftouch::fw_core)
 selftouch_project_target(selftouch_fw_sim)
+
+selftouch_add_cli_command(SOURCES cli/fil_command.cpp LIBS selftouch::fw_sim selftouch::host_base)

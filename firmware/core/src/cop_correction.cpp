@@ -20,8 +20,9 @@ std::int32_t phaseQ8(std::int32_t coord_um) {
   std::int32_t u = coord_um + kOrigin;
   if (u < 0) u = 0;
   u %= kPitch;  // 0..4999: position within the cell, 0 = cell edge
-  // bins_q8 = u · 32 · 256 / 5000 = u · 1.6384; 1.6384 · 2^16 = 107374.18 → exact to < 1 LSB.
-  return static_cast<std::int32_t>((static_cast<std::uint32_t>(u) * 107374u) >> 16);
+  // bins_q8 = u · 32 · 256 / 5000, exact (one hardware divide on the Cortex-M4).
+  return static_cast<std::int32_t>((static_cast<std::uint32_t>(u) << 13) /
+                                   static_cast<std::uint32_t>(kPitch));
 }
 
 std::int32_t copCorrectionUm(const std::int16_t (&table)[kCorrPressureBins][kCorrPhaseBins],

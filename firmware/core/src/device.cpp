@@ -160,7 +160,9 @@ void Device::processFrame(const hal::ScanFrame& frame) {
   const std::uint8_t node = config_.info.can_node_id;
   sendCan(wire::encodeCanFeatures(node, can_feature_seq_, last_.features));
   if (frame.capture_us >= next_sync_us_) {
-    next_sync_us_ = frame.capture_us + config_.time_sync_period_us;
+    // Absolute schedule (no drift of the 10 Hz rate); after a pause, restart from now.
+    next_sync_us_ += config_.time_sync_period_us;
+    if (next_sync_us_ <= frame.capture_us) next_sync_us_ = frame.capture_us + config_.time_sync_period_us;
     sendCan(wire::encodeCanTimeSync(node, wire::CanTimeSync{ts, can_feature_seq_ & 0xFFFFFFu}));
   }
   ++can_feature_seq_;
@@ -190,7 +192,8 @@ void Device::sendHealthCan() {
 
 void Device::sendPeriodic(std::uint64_t now_us) {
   if (!running_ || now_us < next_status_us_) return;
-  next_status_us_ = now_us + config_.status_period_us;
+  next_status_us_ += config_.status_period_us;
+  if (next_status_us_ <= now_us) next_status_us_ = now_us + config_.status_period_us;
   sendStatusUsb(static_cast<std::uint32_t>(now_us));
   sendHealthCan();
 }

@@ -1,0 +1,183 @@
+#include "selftouch/fw/pipeline.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <random>
+
+#include "selftouch/fw/baseline.hpp"
+#include "selftouch/fw/cop_correction.hpp"
+
+namespace selftouch::fw {
+namespace {
+
+geometry::TaxelFrame filled(std::uint16_t v) {
+  geometry::TaxelFrame f;
+  f.fill(v);
+  return f;
+}
+
+TEST(Baseline, TareAveragesThePowerOfTwoFrames) {
+  Baseline b;
+  b.requestTare();
+  EXPECT_TRUE(b.taring());
+  for (int i = 0; i < 32; ++i) b.update(filled(static_cast<std::uint16_t>(i % 2 == 0 ? 100 : 101)), false);
+  EXPECT_FALSE(b.taring());
+  EXPECT_TRUE(b.valid());
+  EXPECT_EQ(b.q16(0), static_cast<std::uint32_t>(100.5 * 65536));
+}
+
+TEST(Baseline, TracksDriftOnlyWithoutContactAfterHoldoffWithBoundedSlew) {
+  BaselineConfig c;
+  c.holdoff_frames = 10;
+  Baseline b;
+  b.configure(c);
+  b.requestTare();
+  for (int i = 0; i < 32; ++i) b.update(filled(100), false);
+  // Contact: the baseline must not move at all, however long and large the contact is.
+  for (int i = 0; i < 5000; ++i) b.update(filled(2000), true);
+  EXPECT_EQ(b.counts(0), 100);
+  // Right after contact, the hold-off: no tracking.
+  for (int i = 0; i < 10; ++i) b.update(filled(2000), false);
+  EXPECT_EQ(b.q16(0), 100u << 16);
+  // Then tracking with the slew bound: at most max_slew_q16 per frame.
+  for (int i = 0; i < 256; ++i) b.update(filled(2000), false);
+  EXPECT_EQ(b.q16(0), (100u << 16) + 256u * static_cast<std::uint32_t>(c.max_slew_q16));
+  // A small drift is followed by the EMA (below the slew bound).
+  Baseline d;
+  d.configure(c);
+  d.requestTare();
+  for (int i = 0; i < 32; ++i) d.update(filled(100), false);
+  for (int i = 0; i < 20000; ++i) d.update(filled(102), false);
+  EXPECT_EQ(d.counts(5), 102);
+}
+
+TEST(CopCorrection, Log2AndPhaseFixedPoint) {
+  EXPECT_EQ(log2Q8(0), 0);
+  EXPECT_EQ(log2Q8(1), 0);
+  EXPECT_EQ(log2Q8(2), 256);
+  EXPECT_EQ(log2Q8(3), 256 + 128);
+  EXPECT_EQ(log2Q8(1024), 10 * 256);
+  EXPECT_EQ(log2Q8(1536), 10 * 256 + 128);
+  for (int c = 0; c < 16; ++c) {
+    EXPECT_EQ(phaseQ8(geometry::taxelCentreXUm(c)), 16 * 256) << c;  // centre = bin 16
+    EXPECT_EQ(phaseQ8(geometry::taxelCentreXUm(c) - 2500), 0) << c;  // lower cell edge = bin 0
+  }
+  EXPECT_EQ(phaseQ8(1250), 8 * 256);    // a quarter pitch into the cell of taxel 8 (0..5000 µm)
+  EXPECT_EQ(phaseQ8(-1250), 24 * 256);  // three quarters into the cell of taxel 7
+  EXPECT_EQ(phaseQ8(4999), 32 * 256 - 2);
+  EXPECT_EQ(phaseQ8(5000), 0);
+}
+
+TEST(CopCorrection, InterpolatesBilinearlyAgainstADoubleReference) {
+  std::int16_t table[kCorrPressureBins][kCorrPhaseBins];
+  for (int b = 0; b < kCorrPressureBins; ++b) {
+    // A periodic table like the calibrated ones (smooth across the wrap from bin 31 to 0).
+    for (int j = 0; j < kCorrPhaseBins; ++j) {
+      table[b][j] =
+          static_cast<std::int16_t>(std::lround(-600 * std::sin(2 * M_PI * j / 32.0) + 150 * b - 100));
+    }
+  }
+  std::mt19937 rng(3);
+  std::uniform_int_distribution<std::int32_t> x(-37500, 37500);
+  std::uniform_int_distribution<std::uint32_t> p(1, 1u << 19);
+  for (int n = 0; n < 2000; ++n) {
+    const std::int32_t u = x(rng);
+    const std::uint32_t pr = p(rng);
+    const double ph = std::fmod(u + 40000.0, 5000.0) / 5000.0 * 32.0;
+    const int j0 = static_cast<int>(ph) % 32, j1 = (j0 + 1) % 32;
+    const double fj = ph - std::floor(ph);
+    double pb = (log2Q8(pr) / 256.0 - kCorrPressureLog2Base) / kCorrPressureLog2Step;
+    pb = std::clamp(pb, 0.0, static_cast<double>(kCorrPressureBins - 1));
+    const int b0 = static_cast<int>(pb), b1 = std::min(b0 + 1, kCorrPressureBins - 1);
+    const double fb = pb - b0;
+    const double ref = (1 - fb) * ((1 - fj) * table[b0][j0] + fj * table[b0][j1]) +
+                       fb * ((1 - fj) * table[b1][j0] + fj * table[b1][j1]);
+    // Error budget: phase truncated to 1/256 bin (slope ≤ 118 µm/bin → 0.5 µm), the pressure
+    // position to 1/256 bin (150 µm/bin → 0.6 µm), final rounding 0.5 µm.
+    EXPECT_NEAR(copCorrectionUm(table, u, pr), ref, 1.6) << u << " " << pr;
+  }
+}
+
+TEST(CopCorrection, ZeroTableLeavesFeaturesAloneAndNoContactIsUntouched) {
+  Calibration cal = Calibration::identity();
+  features::ContactFeatures f;
+  f.flags = features::kFlagContact;
+  f.cop_x_um = 1234;
+  f.cop_y_um = -4321;
+  f.pressure = 500;
+  features::ContactFeatures g = f;
+  applyCopCorrection(cal, g);
+  EXPECT_EQ(g, f);
+  cal.cop_corr_x_um[2][5] = 100;
+  features::ContactFeatures none;
+  none.cop_x_um = 5;
+  applyCopCorrection(cal, none);
+  EXPECT_EQ(none.cop_x_um, 5);
+}
+
+// Double-precision reference of the conditioning stages (calibration.hpp formats).
+double reference(std::uint16_t raw, double baseline, const Calibration& c, int i, bool inverted) {
+  const double v = inverted ? 4095 - raw : raw;
+  if (v >= 4095) return 4095;
+  double d = std::max(0.0, v - std::round(baseline));
+  double e = std::clamp(
+      std::floor(
+          ((d - c.offset[static_cast<std::size_t>(i)]) * c.gain_q12[static_cast<std::size_t>(i)] + 2048) /
+          4096.0),
+      0.0, 4095.0);
+  const int j = static_cast<int>(e) / 64;
+  const double l =
+      c.lut[static_cast<std::size_t>(j)] +
+      (c.lut[static_cast<std::size_t>(j + 1)] - c.lut[static_cast<std::size_t>(j)]) * (e - 64 * j) / 64.0;
+  return std::min(4095.0, std::max(0.0, l));
+}
+
+TEST(Pipeline, ConditioningMatchesDoubleReferenceWithinOneCount) {
+  Calibration cal = Calibration::identity();
+  std::mt19937 rng(11);
+  std::uniform_int_distribution<int> gain(2048, 8192), off(-20, 20);
+  for (int i = 0; i < 256; ++i) {
+    cal.gain_q12[static_cast<std::size_t>(i)] = static_cast<std::uint16_t>(gain(rng));
+    cal.offset[static_cast<std::size_t>(i)] = static_cast<std::int16_t>(off(rng));
+  }
+  for (int k = 0; k < kLutKnots; ++k) {
+    cal.lut[static_cast<std::size_t>(k)] =
+        static_cast<std::uint16_t>(std::min(65535.0, 64.0 * k * (1 + k / 40.0)));
+  }
+  Pipeline p;
+  PipelineConfig pc;
+  pc.inverted = true;
+  p.configure(pc);
+  p.setCalibration(cal);
+  p.requestTare();
+  PipelineOutput out;
+  const geometry::TaxelFrame zero = filled(4095 - 150);  // unloaded reading 150 counts
+  for (int i = 0; i < 32; ++i) p.process(zero, out);
+  ASSERT_TRUE(out.baseline_valid);
+  std::uniform_int_distribution<int> raw(0, 4095);
+  for (int n = 0; n < 20; ++n) {
+    geometry::TaxelFrame f;
+    for (auto& v : f) v = static_cast<std::uint16_t>(raw(rng));
+    f[7] = 0;  // ADC rail (inverted: full scale)
+    p.condition(f);
+    for (int i = 0; i < 256; ++i) {
+      const double ref = reference(f[static_cast<std::size_t>(i)], 150.0, cal, i, true);
+      EXPECT_NEAR(p.calibrated()[static_cast<std::size_t>(i)], ref, 1.0) << i;
+    }
+    EXPECT_EQ(p.calibrated()[7], 4095);
+  }
+}
+
+TEST(Pipeline, NoContactUntilTheFirstTareCompletes) {
+  Pipeline p;
+  PipelineOutput out;
+  geometry::TaxelFrame f = filled(4095 - 150);
+  f[100] = 4095 - 3000;
+  p.process(f, out);
+  EXPECT_FALSE(out.baseline_valid);
+  EXPECT_FALSE(out.features.hasContact());
+}
+
+}  // namespace
+}  // namespace selftouch::fw
