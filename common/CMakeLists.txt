@@ -4,7 +4,11 @@
 # Sources are grouped by area so that parallel work on different areas merges cleanly.
 set(SELFTOUCH_COMMON_FIXED_SOURCES)
 set(SELFTOUCH_COMMON_FEATURE_SOURCES)
-set(SELFTOUCH_COMMON_WIRE_SOURCES)
+set(SELFTOUCH_COMMON_WIRE_SOURCES
+  src/wire/crc.cpp
+  src/wire/usb_messages.cpp
+  src/wire/stream_decoder.cpp
+  src/wire/can_messages.cpp)
 
 add_library(selftouch_common STATIC
   src/status.cpp
