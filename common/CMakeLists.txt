@@ -3,7 +3,7 @@
 
 # Sources are grouped by area so that parallel work on different areas merges cleanly.
 set(SELFTOUCH_COMMON_FIXED_SOURCES)
-set(SELFTOUCH_COMMON_FEATURE_SOURCES)
+set(SELFTOUCH_COMMON_FEATURE_SOURCES src/features/kernel.cpp)
 set(SELFTOUCH_COMMON_WIRE_SOURCES)
 
 add_library(selftouch_common STATIC

@@ -1,0 +1,1 @@
+selftouch_add_test(test_fixed SOURCES fixed_test.cpp LIBS selftouch::common LABELS unit)
