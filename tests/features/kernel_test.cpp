@@ -5,6 +5,8 @@
 // row-major order, sums and centroid in double with µm taxel centres. The kernel must match
 // pressure, peak, area, region count and flags exactly, and its COP must be the reference centroid
 // rounded to nearest (error ≤ 0.5 µm, exact rounding checked away from ties).
+#include "selftouch/features/kernel.hpp"
+
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -12,8 +14,6 @@
 #include <cstdint>
 #include <random>
 #include <vector>
-
-#include "selftouch/features/kernel.hpp"
 
 namespace selftouch::features {
 namespace {
@@ -186,20 +186,15 @@ TEST(FeatureKernel, KnownCentroidBetweenTwoTaxels) {
 }
 
 TEST(FeatureKernel, TwoEqualRegionsTrackTheFirst) {
-  TaxelFrame f = frameFrom({"................",
-                            "..##........##..",
-                            "..##........##.."});
+  TaxelFrame f = frameFrom({"................", "..##........##..", "..##........##.."});
   const ContactFeatures k = computeFeatures(f, KernelConfig{40});
   EXPECT_EQ(k.region_count, 2);
   EXPECT_EQ(k.flags, kFlagContact | kFlagMultiple);
   EXPECT_EQ(k.cop_x_um, geometry::taxelCentreXUm(2) + 2500);  // the left one: first in row-major
   checkFrame(f, 40, "two equal");
   // Equal, but the second starts earlier in row-major order in a later row: still the first found.
-  TaxelFrame g = frameFrom({"..........##....",
-                            "..........##....",
-                            "................",
-                            "##..............",
-                            "##.............."});
+  TaxelFrame g = frameFrom(
+      {"..........##....", "..........##....", "................", "##..............", "##.............."});
   EXPECT_EQ(computeFeatures(g, {}).cop_x_um, geometry::taxelCentreXUm(10) + 2500);
   checkFrame(g, 40, "two equal, rows");
 }
@@ -293,7 +288,8 @@ TEST(FeatureKernel, ThresholdExtremes) {
 TEST(FeatureKernel, MaximumRegionCount) {
   TaxelFrame f{};
   for (int r = 0; r < 16; r += 2)
-    for (int c = 0; c < 16; c += 2) f[static_cast<std::size_t>(r * 16 + c)] = static_cast<std::uint16_t>(100 + r * 16 + c);
+    for (int c = 0; c < 16; c += 2)
+      f[static_cast<std::size_t>(r * 16 + c)] = static_cast<std::uint16_t>(100 + r * 16 + c);
   const ContactFeatures k = computeFeatures(f, {});
   EXPECT_EQ(k.region_count, 64);
   EXPECT_EQ(k.area, 1);

@@ -2,6 +2,8 @@
 // in one operand × edge + random values in the other for 16-bit formats, and edge values + dense
 // random pairs for 32-bit formats (checked against an exact I128 reference and against double
 // within half an LSB).
+#include "selftouch/fixed/fixed.hpp"
+
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -9,8 +11,6 @@
 #include <limits>
 #include <random>
 #include <vector>
-
-#include "selftouch/fixed/fixed.hpp"
 
 namespace selftouch::fixed {
 namespace {
@@ -30,8 +30,9 @@ template <typename Q>
 std::vector<typename Q::Raw> edgeValues() {
   using Raw = typename Q::Raw;
   using L = std::numeric_limits<Raw>;
-  std::vector<Raw> v{L::min(), static_cast<Raw>(L::min() + 1), static_cast<Raw>(-1), 0, 1,
-                     static_cast<Raw>(L::max() - 1), L::max()};
+  std::vector<Raw> v{
+      L::min(), static_cast<Raw>(L::min() + 1), static_cast<Raw>(-1), 0, 1, static_cast<Raw>(L::max() - 1),
+      L::max()};
   for (int s = 0; s < Q::kTotalBits - 1; ++s) {
     const auto p = static_cast<std::int64_t>(1) << s;
     for (std::int64_t d : {-1, 0, 1}) {
@@ -88,7 +89,8 @@ template <typename Q>
 void exhaustive8() {
   for (int a = -128; a < 128; ++a) {
     checkUnary<Q>(static_cast<typename Q::Raw>(a));
-    for (int b = -128; b < 128; ++b) checkPair<Q>(static_cast<typename Q::Raw>(a), static_cast<typename Q::Raw>(b));
+    for (int b = -128; b < 128; ++b)
+      checkPair<Q>(static_cast<typename Q::Raw>(a), static_cast<typename Q::Raw>(b));
   }
 }
 
@@ -96,7 +98,7 @@ template <typename Q>
 void exhaustive16() {
   std::mt19937 rng(1234);
   // The extremes, ±1, ±2^k for a few k and random values (all 2^32 pairs would take minutes).
-  std::vector<typename Q::Raw> others{-32768, -32767, -16384, -4097, -256, -255, -128, -2, -1, 0,
+  std::vector<typename Q::Raw> others{-32768, -32767, -16384, -4097, -256, -255, -128,  -2,    -1,   0,
                                       1,      2,      127,    128,   256,  4096, 16384, 32766, 32767};
   std::uniform_int_distribution<int> dist(-32768, 32767);
   while (others.size() < 40) others.push_back(static_cast<typename Q::Raw>(dist(rng)));
@@ -216,12 +218,15 @@ TEST(Fixed, IntegerRoundingDivision) {
     const double expected = exact < 0 ? -std::floor(-exact + 0.5) : std::floor(exact + 0.5);  // ties away
     ASSERT_EQ(static_cast<double>(divRoundNearest(n, d)), expected) << n << "/" << d;
     if (n >= 0 && d > 0) {
-      ASSERT_EQ(static_cast<double>(divRoundNearest(static_cast<std::uint32_t>(n), static_cast<std::uint32_t>(d))),
-                std::floor(exact + 0.5));
+      ASSERT_EQ(
+          static_cast<double>(divRoundNearest(static_cast<std::uint32_t>(n), static_cast<std::uint32_t>(d))),
+          std::floor(exact + 0.5));
     }
   }
-  EXPECT_EQ(divRoundNearest(std::numeric_limits<std::int32_t>::min(), -1), std::numeric_limits<std::int32_t>::max());
-  EXPECT_EQ(divRoundNearest(std::numeric_limits<std::int32_t>::min(), 1), std::numeric_limits<std::int32_t>::min());
+  EXPECT_EQ(divRoundNearest(std::numeric_limits<std::int32_t>::min(), -1),
+            std::numeric_limits<std::int32_t>::max());
+  EXPECT_EQ(divRoundNearest(std::numeric_limits<std::int32_t>::min(), 1),
+            std::numeric_limits<std::int32_t>::min());
   EXPECT_EQ(divRoundNearest(5, 0), std::numeric_limits<std::int32_t>::max());
   EXPECT_EQ(divRoundNearest(-5, 0), std::numeric_limits<std::int32_t>::min());
   EXPECT_EQ(divRoundNearest(-3, 2), -2);

@@ -12,10 +12,11 @@
 // Bounds (12-bit samples, 256 taxels), checked by static_assert below:
 //   Σw ≤ 256·4095 < 2^20;  Σw·c, Σw·r ≤ 15·Σw < 2^24 (c, r taxel indices, not µm);
 //   COP division: 2·Σw·c = k·Σw + rem, rem < Σw, and 2500·rem + Σw/2 < 2^32 (unsigned).
+#include "selftouch/features/kernel.hpp"
+
 #include <cstdint>
 #include <type_traits>
 
-#include "selftouch/features/kernel.hpp"
 #include "selftouch/fixed/fixed.hpp"
 
 namespace selftouch::features {
@@ -25,7 +26,7 @@ using geometry::kAdcMax;
 using geometry::kCols;
 using geometry::kRows;
 
-constexpr int kMaxRunsPerRow = (kCols + 1) / 2;         // alternate active/inactive
+constexpr int kMaxRunsPerRow = (kCols + 1) / 2;             // alternate active/inactive
 constexpr int kMaxRegionsCreated = kRows * kMaxRunsPerRow;  // every run may start a region
 constexpr std::uint32_t kMaxSumW = static_cast<std::uint32_t>(geometry::kTaxels) * kAdcMax;
 static_assert(kMaxSumW < (1u << 20));

@@ -56,7 +56,8 @@ constexpr std::uint32_t divRoundNearest(std::uint32_t n, std::uint32_t d) { retu
 /// round(n / d), ties away from zero, for any sign of n and d ≠ 0. Exact for the whole int32
 /// range except n = INT32_MIN, d = −1, which saturates to INT32_MAX. d == 0 saturates by sign of n.
 constexpr std::int32_t divRoundNearest(std::int32_t n, std::int32_t d) {
-  if (d == 0) return n < 0 ? std::numeric_limits<std::int32_t>::min() : std::numeric_limits<std::int32_t>::max();
+  if (d == 0)
+    return n < 0 ? std::numeric_limits<std::int32_t>::min() : std::numeric_limits<std::int32_t>::max();
   const bool negative = (n < 0) != (d < 0);
   const std::uint32_t un = n < 0 ? 0u - static_cast<std::uint32_t>(n) : static_cast<std::uint32_t>(n);
   const std::uint32_t ud = d < 0 ? 0u - static_cast<std::uint32_t>(d) : static_cast<std::uint32_t>(d);
@@ -64,7 +65,8 @@ constexpr std::int32_t divRoundNearest(std::int32_t n, std::int32_t d) {
   std::uint32_t q = un / ud;
   const std::uint32_t r = un % ud;
   if (r >= ud - r) ++q;
-  if (negative) return q >= 0x80000000u ? std::numeric_limits<std::int32_t>::min() : -static_cast<std::int32_t>(q);
+  if (negative)
+    return q >= 0x80000000u ? std::numeric_limits<std::int32_t>::min() : -static_cast<std::int32_t>(q);
   return q > 0x7fffffffu ? std::numeric_limits<std::int32_t>::max() : static_cast<std::int32_t>(q);
 }
 
@@ -129,8 +131,8 @@ class Fixed {
     if constexpr (kFracBits == 0) {
       return raw_;
     } else {
-      return static_cast<std::int32_t>((static_cast<std::int64_t>(raw_) + (std::int64_t{1} << (kFracBits - 1))) >>
-                                       kFracBits);
+      return static_cast<std::int32_t>(
+          (static_cast<std::int64_t>(raw_) + (std::int64_t{1} << (kFracBits - 1))) >> kFracBits);
     }
   }
 
@@ -179,10 +181,10 @@ class Fixed {
 };
 
 /// Common formats.
-using Q7_8 = Fixed<7, 8>;     // 16-bit, ±128, 1/256 resolution
-using Q0_15 = Fixed<0, 15>;   // 16-bit, [−1, 1)
-using Q15_16 = Fixed<15, 16>; // 32-bit, ±32768, 1/65536 resolution
-using Q1_30 = Fixed<1, 30>;   // 32-bit, [−2, 2)
+using Q7_8 = Fixed<7, 8>;      // 16-bit, ±128, 1/256 resolution
+using Q0_15 = Fixed<0, 15>;    // 16-bit, [−1, 1)
+using Q15_16 = Fixed<15, 16>;  // 32-bit, ±32768, 1/65536 resolution
+using Q1_30 = Fixed<1, 30>;    // 32-bit, [−2, 2)
 
 /// Converts between Q formats, rounding to nearest (ties towards +∞) and saturating.
 template <typename To, typename From>
