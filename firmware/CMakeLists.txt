@@ -1,6 +1,6 @@
 # Firmware: portable core + the one HAL contract; the build picks the HAL implementation:
 # board/stm32f405 for the firmware preset, sim/ (host) otherwise.
-foreach(dir hal core)
+foreach(dir hal core core/usb)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${dir}/CMakeLists.txt)
     add_subdirectory(${dir})
   endif()
