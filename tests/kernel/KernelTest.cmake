@@ -1,0 +1,80 @@
+# Kernel-in-the-loop tests (tier 4, CTest label `kernel`): Debian's kernel booted in
+# qemu-system-x86_64 with a generated initramfs. Include this file from any tests/<area>/CMakeLists.txt:
+#
+#   include(${PROJECT_SOURCE_DIR}/tests/kernel/KernelTest.cmake)
+#   selftouch_add_kernel_test(can_stream
+#     GUEST_SCRIPT ${CMAKE_CURRENT_SOURCE_DIR}/guest/stream.sh  # runs as the guest's test, from /test
+#     BINARIES selftouch selftouch-fw-sim-can               # CMake targets or absolute paths -> /usr/bin
+#     TOOLS candump cansend ip                              # host programs (PATH or absolute) -> /usr/bin
+#     MODULES vcan can-raw                                  # loaded (with dependencies) before the script
+#     FILES ${CMAKE_CURRENT_SOURCE_DIR}/data/x.log=/test/x.log  # extra files, SRC=DEST in the guest
+#     ENV SELFTOUCH_FOO=1                                   # exported in the guest
+#     TIMEOUT 60                                            # seconds for the whole boot (default 60)
+#     MEMORY 256                                            # guest RAM, MiB (default 256)
+#     COMPRESSED                                            # boot the bzImage instead of the plain vmlinux
+#     LABELS can                                            # extra labels besides `kernel`
+#     EXPECT_STATUS 0)                                      # guest exit status that means "pass"
+#
+# The guest script runs under busybox sh (binaries' shared libraries are copied in); its exit status
+# is the test result. The initramfs is built when the test runs (< 2 s), so a kernel fetched by
+# tools/deps after configuring is picked up. Missing QEMU, busybox-static or kernel make the test
+# FAIL with a message naming tools/deps — never skip.
+include_guard(GLOBAL)
+
+set(SELFTOUCH_KERNEL_CACHE "${PROJECT_SOURCE_DIR}/.cache/kernel" CACHE PATH
+    "Where tools/deps.d/kernel.sh keeps Debian's kernel for the kernel-in-the-loop tests")
+set(_SELFTOUCH_KERNEL_RUNNER "${CMAKE_CURRENT_LIST_DIR}/run_kernel_test.sh")
+
+function(selftouch_add_kernel_test name)
+  cmake_parse_arguments(K "COMPRESSED" "GUEST_SCRIPT;TIMEOUT;MEMORY;EXPECT_STATUS"
+                        "BINARIES;TOOLS;MODULES;FILES;ENV;LABELS" ${ARGN})
+  if(NOT K_GUEST_SCRIPT)
+    message(FATAL_ERROR "selftouch_add_kernel_test(${name}): GUEST_SCRIPT is required")
+  endif()
+  if(K_UNPARSED_ARGUMENTS)
+    message(FATAL_ERROR "selftouch_add_kernel_test(${name}): unknown arguments ${K_UNPARSED_ARGUMENTS}")
+  endif()
+  if(NOT K_TIMEOUT)
+    set(K_TIMEOUT 60)
+  endif()
+  if(NOT K_MEMORY)
+    set(K_MEMORY 256)
+  endif()
+  get_filename_component(script "${K_GUEST_SCRIPT}" ABSOLUTE)
+
+  set(args --name ${name} --workdir ${CMAKE_CURRENT_BINARY_DIR}/kernel-test/${name}
+           --kernel-cache ${SELFTOUCH_KERNEL_CACHE} --guest-script ${script}
+           --timeout ${K_TIMEOUT} --memory ${K_MEMORY})
+  if(DEFINED K_EXPECT_STATUS)
+    list(APPEND args --expect-status ${K_EXPECT_STATUS})
+  endif()
+  if(K_COMPRESSED)
+    list(APPEND args --compressed)
+  endif()
+  foreach(b ${K_BINARIES})
+    if(TARGET ${b})
+      list(APPEND args --binary $<TARGET_FILE:${b}>)
+    else()
+      list(APPEND args --binary ${b})
+    endif()
+  endforeach()
+  foreach(t ${K_TOOLS})
+    list(APPEND args --tool ${t})
+  endforeach()
+  foreach(m ${K_MODULES})
+    list(APPEND args --module ${m})
+  endforeach()
+  foreach(f ${K_FILES})
+    list(APPEND args --file ${f})
+  endforeach()
+  foreach(e ${K_ENV})
+    list(APPEND args --env ${e})
+  endforeach()
+
+  add_test(NAME ${name} COMMAND bash ${_SELFTOUCH_KERNEL_RUNNER} ${args})
+  # QEMU's own timeout is enforced by the runner; CTest's is a backstop (initramfs build + margin).
+  math(EXPR ctest_timeout "${K_TIMEOUT} + 30")
+  set_tests_properties(${name} PROPERTIES LABELS "kernel;${K_LABELS}" TIMEOUT ${ctest_timeout}
+                                          # one guest at a time keeps boot times predictable on 2 cores
+                                          RESOURCE_LOCK selftouch_kernel_guest)
+endfunction()
