@@ -218,9 +218,9 @@ TEST(Fixed, IntegerRoundingDivision) {
     const double expected = exact < 0 ? -std::floor(-exact + 0.5) : std::floor(exact + 0.5);  // ties away
     ASSERT_EQ(static_cast<double>(divRoundNearest(n, d)), expected) << n << "/" << d;
     if (n >= 0 && d > 0) {
-      ASSERT_EQ(
-          static_cast<double>(divRoundNearest(static_cast<std::uint32_t>(n), static_cast<std::uint32_t>(d))),
-          std::floor(exact + 0.5));
+      ASSERT_EQ(static_cast<double>(
+                    divRoundNearestUnsigned(static_cast<std::uint32_t>(n), static_cast<std::uint32_t>(d))),
+                std::floor(exact + 0.5));
     }
   }
   EXPECT_EQ(divRoundNearest(std::numeric_limits<std::int32_t>::min(), -1),
@@ -231,7 +231,7 @@ TEST(Fixed, IntegerRoundingDivision) {
   EXPECT_EQ(divRoundNearest(-5, 0), std::numeric_limits<std::int32_t>::min());
   EXPECT_EQ(divRoundNearest(-3, 2), -2);
   EXPECT_EQ(divRoundNearest(3, -2), -2);
-  EXPECT_EQ(divRoundNearest(std::uint32_t{5}, std::uint32_t{2}), 3u);
+  EXPECT_EQ(divRoundNearestUnsigned(std::uint32_t{5}, std::uint32_t{2}), 3u);
   EXPECT_EQ(addSat(std::numeric_limits<std::int32_t>::max(), 1), std::numeric_limits<std::int32_t>::max());
   EXPECT_EQ(subSat(std::numeric_limits<std::int32_t>::min(), 1), std::numeric_limits<std::int32_t>::min());
   EXPECT_EQ(addSat(-5, 3), -2);

@@ -196,7 +196,8 @@ inline std::int32_t centroidUm(std::uint32_t sum_wi, std::uint32_t sum_w, int n)
   const std::uint32_t twice = 2u * sum_wi;
   const std::uint32_t k = twice / sum_w;
   const std::uint32_t rem = twice - k * sum_w;
-  const std::uint32_t um_from_first = kHalfPitchUm * k + fixed::divRoundNearest(kHalfPitchUm * rem, sum_w);
+  const std::uint32_t um_from_first =
+      kHalfPitchUm * k + fixed::divRoundNearestUnsigned(kHalfPitchUm * rem, sum_w);
   // Taxel index 0 sits at −(n − 1)/2 pitches.
   return static_cast<std::int32_t>(um_from_first) - static_cast<std::int32_t>(kHalfPitchUm) * (n - 1);
 }

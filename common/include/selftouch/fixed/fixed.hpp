@@ -51,7 +51,7 @@ constexpr Raw saturate(Wide v) {
 // Rounding integer division (used by the feature kernel and by Fixed::operator/).
 
 /// round(n / d) for d > 0, ties towards +∞. Precondition: n + d/2 does not overflow.
-constexpr std::uint32_t divRoundNearest(std::uint32_t n, std::uint32_t d) { return (n + d / 2u) / d; }
+constexpr std::uint32_t divRoundNearestUnsigned(std::uint32_t n, std::uint32_t d) { return (n + d / 2u) / d; }
 
 /// round(n / d), ties away from zero, for any sign of n and d ≠ 0. Exact for the whole int32
 /// range except n = INT32_MIN, d = −1, which saturates to INT32_MAX. d == 0 saturates by sign of n.
