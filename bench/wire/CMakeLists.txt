@@ -1,0 +1,1 @@
+selftouch_add_bench(SOURCES wire_bench.cpp LIBS selftouch::common)
