@@ -1,0 +1,34 @@
+# Board support for the STM32F405 (firmware preset only): startup (vector table, Reset_Handler),
+# linker script, clock tree, SysTick, semihosting for QEMU test images, and the QEMU images.
+#
+# selftouch_add_fw_image(NAME SOURCES ... LIBS ...) builds bin/NAME.elf with the project's startup
+# code and linker script; use it for every image (fwcore adds its pipeline image the same way).
+
+set(SELFTOUCH_STM32F405_LD ${CMAKE_CURRENT_SOURCE_DIR}/stm32f405.ld CACHE INTERNAL "")
+
+add_library(selftouch_fw_board STATIC src/clock.cpp src/systick.cpp src/semihosting.cpp src/bench.cpp)
+add_library(selftouch::fw_board ALIAS selftouch_fw_board)
+target_include_directories(selftouch_fw_board PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_link_libraries(selftouch_fw_board PUBLIC selftouch::common PRIVATE selftouch::freestanding)
+selftouch_project_target(selftouch_fw_board)
+
+# The startup code is an object library: nothing references the vector table by symbol, so it
+# must not sit in an archive the linker could skip.
+add_library(selftouch_fw_startup OBJECT src/startup.cpp)
+target_include_directories(selftouch_fw_startup PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_link_libraries(selftouch_fw_startup PRIVATE selftouch::freestanding selftouch::warnings)
+
+function(selftouch_add_fw_image name)
+  cmake_parse_arguments(I "" "" "SOURCES;LIBS" ${ARGN})
+  add_executable(${name} ${I_SOURCES} $<TARGET_OBJECTS:selftouch_fw_startup>)
+  set_target_properties(${name} PROPERTIES SUFFIX ".elf" LINK_DEPENDS ${SELFTOUCH_STM32F405_LD})
+  target_link_libraries(${name} PRIVATE ${I_LIBS} selftouch::fw_board selftouch::freestanding selftouch::warnings)
+  target_link_options(${name} PRIVATE -T${SELFTOUCH_STM32F405_LD} -nostartfiles
+                      -Wl,-Map=$<TARGET_FILE_DIR:${name}>/${name}.map -Wl,--print-memory-usage)
+endfunction()
+
+# Feature kernel benchmark + bit-exactness image (tests/qemu, tools/fw-bench).
+selftouch_add_fw_image(selftouch-fw-kernel-bench
+  SOURCES images/kernel_bench_main.cpp ${CMAKE_SOURCE_DIR}/tests/qemu/shared/kernel_golden.cpp
+  LIBS selftouch::common)
+target_include_directories(selftouch-fw-kernel-bench PRIVATE ${CMAKE_SOURCE_DIR}/tests/qemu/shared)
