@@ -95,7 +95,8 @@ TEST_F(FilCommands, ModeAndRawDecimation) {
   d.raw_decimation = 1;
   EXPECT_TRUE(usb(d).isAck());
   rig_.stepNoContact();
-  EXPECT_EQ(rig_.host().raw->taxels, rig_.device().lastFrame().raw);  // the raw frame is the scan's raw ADC frame
+  EXPECT_EQ(rig_.host().raw->taxels,
+            rig_.device().lastFrame().raw);  // the raw frame is the scan's raw ADC frame
   EXPECT_EQ(rig_.host().raw->frame_sequence, rig_.host().streams[0].last_sequence);
   m.mode = wire::StreamMode::kRaw;
   EXPECT_TRUE(usb(m).isAck());

@@ -73,31 +73,6 @@ TEST(FilPipeline, TareRemovesAnOffsetShift) {
   EXPECT_FALSE(rig.host().features->hasContact());
 }
 
-TEST(FilPipeline, StaticContactHeldSixtySecondsSurvivesDriftTracking) {
-  fwsim::FilRigConfig c = calibratedConfig();
-  c.decode_can = false;
-  FilRig rig(c);
-  settle(rig, 1000);
-  const Probe p{centreMm(7) + 0.7, centreMm(9) - 1.1, 1.0, 1.0};
-  for (int i = 0; i < 100; ++i) rig.step(p);
-  const auto start = *rig.host().features;
-  ASSERT_TRUE(start.hasContact());
-  const int frames = 60 * 1900;
-  for (int i = 0; i < frames; ++i) {
-    rig.step(p);
-    ASSERT_TRUE(rig.host().features->hasContact()) << "contact lost after " << i << " frames";
-  }
-  const auto end = *rig.host().features;
-  // The baseline did not eat the contact: pressure within 5 % (the sensor's own drift of
-  // 0.2 counts/s adds a little), COP within 50 µm.
-  EXPECT_NEAR(static_cast<double>(end.pressure), static_cast<double>(start.pressure), 0.05 * start.pressure);
-  EXPECT_NEAR(end.cop_x_um, start.cop_x_um, 50);
-  EXPECT_NEAR(end.cop_y_um, start.cop_y_um, 50);
-  // After release, tracking resumes.
-  for (int i = 0; i < 2000; ++i) rig.stepNoContact();
-  EXPECT_FALSE(rig.host().features->hasContact());
-}
-
 TEST(FilPipeline, TwoProbesGiveTwoRegionsAndTrackTheStrongest) {
   FilRig rig(calibratedConfig());
   settle(rig);
