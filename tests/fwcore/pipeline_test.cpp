@@ -136,10 +136,14 @@ double reference(std::uint16_t raw, double baseline, const Calibration& c, int i
 TEST(Pipeline, ConditioningMatchesDoubleReferenceWithinOneCount) {
   Calibration cal = Calibration::identity();
   std::mt19937 rng(11);
-  std::uniform_int_distribution<int> gain(2048, 8192), off(-20, 20);
+  std::uniform_int_distribution<int> gain(2048, 8192), off(-20, 20), any_gain(0, 65535),
+      any_off(-32768, 32767);
   for (int i = 0; i < 256; ++i) {
-    cal.gain_q12[static_cast<std::size_t>(i)] = static_cast<std::uint16_t>(gain(rng));
-    cal.offset[static_cast<std::size_t>(i)] = static_cast<std::int16_t>(off(rng));
+    // Realistic entries, and every 16th taxel anywhere in the wire ranges (no overflow allowed).
+    const bool extreme = i % 16 == 5;
+    cal.gain_q12[static_cast<std::size_t>(i)] =
+        static_cast<std::uint16_t>(extreme ? any_gain(rng) : gain(rng));
+    cal.offset[static_cast<std::size_t>(i)] = static_cast<std::int16_t>(extreme ? any_off(rng) : off(rng));
   }
   for (int k = 0; k < kLutKnots; ++k) {
     cal.lut[static_cast<std::size_t>(k)] =

@@ -32,3 +32,11 @@ selftouch_add_fw_image(selftouch-fw-kernel-bench
   SOURCES images/kernel_bench_main.cpp ${CMAKE_SOURCE_DIR}/tests/qemu/shared/kernel_golden.cpp
   LIBS selftouch::common)
 target_include_directories(selftouch-fw-kernel-bench PRIVATE ${CMAKE_SOURCE_DIR}/tests/qemu/shared)
+
+# The whole firmware core (fwcore): pipeline benchmark + bit-exactness image (tests/fwcore, tools/fw-bench).
+selftouch_add_fw_image(selftouch-fw-pipeline-bench
+  SOURCES images/pipeline_bench_main.cpp ${CMAKE_SOURCE_DIR}/tests/fwcore/qemu/pipeline_golden.cpp
+          ${CMAKE_SOURCE_DIR}/tests/qemu/shared/kernel_golden.cpp
+  LIBS selftouch::fw_core)
+target_include_directories(selftouch-fw-pipeline-bench PRIVATE ${CMAKE_SOURCE_DIR}/tests/fwcore/qemu
+                           ${CMAKE_SOURCE_DIR}/tests/qemu/shared)

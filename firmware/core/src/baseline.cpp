@@ -15,6 +15,7 @@ void Baseline::update(const geometry::TaxelFrame& v, bool contact) {
       for (std::size_t i = 0; i < v.size(); ++i) b_q16_[i] = tare_sum_[i] << shift;
       valid_ = true;
       since_contact_ = 0;
+      ++generation_;
     }
     return;
   }
@@ -38,6 +39,7 @@ void Baseline::update(const geometry::TaxelFrame& v, bool contact) {
     b_q16_[i] = static_cast<std::uint32_t>(static_cast<std::int32_t>(b_q16_[i]) + step);
   }
   ++tracked_frames_;
+  ++generation_;
 }
 
 }  // namespace selftouch::fw

@@ -26,6 +26,8 @@ wire::CanFrame toWire(const hal::CanFrame& h) {
 std::uint16_t saturate16(std::uint32_t v) { return v > 0xFFFFu ? 0xFFFFu : static_cast<std::uint16_t>(v); }
 std::uint8_t saturate8(std::uint32_t v) { return v > 0xFFu ? 0xFFu : static_cast<std::uint8_t>(v); }
 
+constexpr std::uint32_t kFaultSubsample = 4;
+
 }  // namespace
 
 Device::Device(const hal::Board& board, const DeviceConfig& config)
@@ -33,7 +35,8 @@ Device::Device(const hal::Board& board, const DeviceConfig& config)
 
 Status Device::init() {
   (void)sequencer_.configure(config_.timing);
-  faults_.configure(config_.fault_window_frames, config_.stuck_span_counts);
+  // The fault detector sees every 4th frame (a quarter of its cost; ~475 samples per 1 s window).
+  faults_.configure(config_.fault_window_frames / kFaultSubsample, config_.stuck_span_counts);
   const Status loaded = loadSettings();
   if (!loaded.isOk()) applySettings(config_.defaults);
   dirty_ = false;
@@ -135,7 +138,7 @@ void Device::sendCan(const Result<wire::CanFrame>& frame) {
 void Device::processFrame(const hal::ScanFrame& frame) {
   last_frame_ = frame;
   pipeline_.process(frame.raw, last_);
-  faults_.update(pipeline_.polarityCorrected());
+  if ((frames_processed_ % kFaultSubsample) == 0) faults_.update(pipeline_.polarityCorrected());
   ++frames_processed_;
   const auto ts = static_cast<std::uint32_t>(frame.capture_us);
   const wire::StreamMode mode = active_.config.mode;

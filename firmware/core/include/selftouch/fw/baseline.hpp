@@ -43,7 +43,13 @@ class Baseline {
   [[nodiscard]] std::uint16_t counts(int i) const {
     return static_cast<std::uint16_t>((b_q16_[static_cast<std::size_t>(i)] + 0x8000u) >> 16);
   }
-  void setQ16(int i, std::uint32_t value) { b_q16_[static_cast<std::size_t>(i)] = value; }
+  void setQ16(int i, std::uint32_t value) {
+    b_q16_[static_cast<std::size_t>(i)] = value;
+    ++generation_;
+  }
+  /// Changes whenever the baseline changes (tare completed, a tracking step, setQ16): consumers
+  /// cache values derived from it.
+  [[nodiscard]] std::uint32_t generation() const { return generation_; }
   [[nodiscard]] std::uint32_t trackedFrames() const { return tracked_frames_; }
 
  private:
@@ -53,6 +59,7 @@ class Baseline {
   std::uint16_t tare_remaining_ = 0;
   std::uint16_t since_contact_ = 0;
   std::uint32_t tracked_frames_ = 0;
+  std::uint32_t generation_ = 0;
   bool valid_ = false;
 };
 

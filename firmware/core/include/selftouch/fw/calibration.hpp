@@ -2,11 +2,12 @@
 //
 // Stages (docs/firmware.md, "Pipeline"), per taxel i, all integer:
 //   v   = inverted ? 4095 − raw : raw                          polarity, counts 0..4095
-//   d   = max(0, v − round(b_i))                               baseline b_i in Q12.16 (fw::Baseline)
+//   d   = v − round(b_i)                                       baseline b_i in Q12.16 (fw::Baseline), signed
 //   e   = clamp(((d − offset[i]) · gain_q12[i] + 2048) >> 12, 0, 4095)
 //                                                              per-taxel offset (counts) and gain (Q4.12),
 //                                                              wire::CalibrationEntry semantics
-//   q   = lut(e)                                               response linearisation, 65 knots, step 64
+//   q   = lut(e)                                               response linearisation, 65 knots, step 64,
+//                                                              expanded to a 4096-entry table when set
 //   out = v ≥ 4095 or q ≥ 4095 ? 4095 (saturated) : q         calibrated pressure counts (kPressureUnitPa)
 // then the feature kernel (threshold, regions, Eq. 1) and the sub-taxel COP correction
 // (fw::CopCorrection, tables below).

@@ -32,7 +32,9 @@ class FaultDetector {
   [[nodiscard]] std::uint16_t stuck() const { return stuck_; }
   [[nodiscard]] std::uint16_t dead() const { return dead_; }
   [[nodiscard]] bool faulty(int taxel) const {
-    return ((static_cast<unsigned>(map_[static_cast<std::size_t>(taxel / 8)]) >> static_cast<unsigned>(taxel % 8)) & 1u) != 0;
+    return ((static_cast<unsigned>(map_[static_cast<std::size_t>(taxel / 8)]) >>
+             static_cast<unsigned>(taxel % 8)) &
+            1u) != 0;
   }
   [[nodiscard]] std::uint32_t windows() const { return windows_; }
 

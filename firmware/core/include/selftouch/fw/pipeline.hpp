@@ -6,6 +6,7 @@
 // on the MCU, bit for bit.
 #pragma once
 
+#include <array>
 #include <cstdint>
 
 #include "selftouch/features/contact_features.hpp"
@@ -31,14 +32,14 @@ struct PipelineOutput {
 
 class Pipeline {
  public:
-  Pipeline() : calibration_(Calibration::identity()) {}
+  Pipeline() { setCalibration(Calibration::identity()); }
 
   void configure(const PipelineConfig& config);
   [[nodiscard]] const PipelineConfig& config() const { return config_; }
   void setThreshold(std::uint16_t threshold) { config_.threshold = threshold; }
-  void setCalibration(const Calibration& calibration) { calibration_ = calibration; }
+  /// Adopts a calibration and expands its LUT (≈ 4096 · 6 instructions; not per frame).
+  void setCalibration(const Calibration& calibration);
   [[nodiscard]] const Calibration& calibration() const { return calibration_; }
-  [[nodiscard]] Calibration& mutableCalibration() { return calibration_; }
 
   void requestTare() { baseline_.requestTare(); }
   [[nodiscard]] const Baseline& baseline() const { return baseline_; }
@@ -57,8 +58,13 @@ class Pipeline {
 
  private:
   PipelineConfig config_{};
+  void rebuildSubtrahend();
   Calibration calibration_;
   Baseline baseline_{};
+  // Derived tables (no per-frame cost): round(b_i) + offset_i, and the LUT expanded to every e.
+  std::array<std::int32_t, geometry::kTaxels> subtrahend_{};
+  std::array<std::uint16_t, geometry::kAdcMax + 1> lut_full_{};
+  std::uint32_t subtrahend_generation_ = 0xFFFFFFFFu;
   geometry::TaxelFrame v_{};
   geometry::TaxelFrame cal_{};
   bool last_contact_ = false;
