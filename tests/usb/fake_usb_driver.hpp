@@ -56,6 +56,10 @@ class FakeDriver final : public UsbDriver {
     e.pending = Bytes(data, data + size);
     ++transmits;
   }
+  void flush(std::uint8_t ep) override {
+    eps[ep].pending.reset();
+    ++flushes;
+  }
   void armReceive(std::uint8_t ep, std::uint16_t max_bytes) override {
     auto& e = eps[ep];
     EXPECT_FALSE(isIn(ep));
@@ -80,6 +84,7 @@ class FakeDriver final : public UsbDriver {
   int transmits = 0;
   int stalls = 0;
   int clears = 0;
+  int flushes = 0;
 };
 
 /// The host side: drives UsbDevice events like a host controller would.

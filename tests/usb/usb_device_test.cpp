@@ -175,6 +175,21 @@ TEST(UsbDeviceTest, GetAndSetConfigurationAndInterface) {
   EXPECT_FALSE(f.host.controlIn(setup(0x81, 10, 0, 0, 1)));  // interfaces exist only when configured
 }
 
+TEST(UsbDeviceTest, SetInterfaceRestartsTheStreamAtAMessageBoundary) {
+  Fixture f;
+  ASSERT_TRUE(f.host.enumerate());
+  Bytes stale(1000, 0x11);
+  ASSERT_TRUE(f.device.write(stale.data(), stale.size()).isOk());
+  ASSERT_TRUE(f.driver.eps[0x81].pending.has_value());  // a packet of stale data is with the driver
+  ASSERT_TRUE(f.host.controlOut(setup(0x01, 11, 0, 0, 0)));
+  EXPECT_EQ(f.driver.flushes, 1);
+  EXPECT_FALSE(f.driver.eps[0x81].pending.has_value());
+  EXPECT_EQ(f.device.writeSpace(), kStreamBufferBytes);
+  Bytes fresh(70, 0x22);
+  ASSERT_TRUE(f.device.write(fresh.data(), fresh.size()).isOk());
+  EXPECT_EQ(f.host.bulkIn(4096), fresh);
+}
+
 TEST(UsbDeviceTest, GetStatus) {
   Fixture f;
   ASSERT_TRUE(f.host.enumerate());

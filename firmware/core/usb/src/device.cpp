@@ -433,7 +433,11 @@ UsbDevice::Reply UsbDevice::handleStandardInterface(const SetupPacket& setup) {
     case std_request::kSetInterface: {
       if (setup.deviceToHost() || setup.w_value != 0) return {};  // only alternate setting 0 exists
       if (interface == kStreamInterface) {
-        // Selecting the (only) alternate setting resets the interface's endpoints (USB 2.0 §9.1.1.5).
+        // Selecting the (only) alternate setting resets the interface's endpoints (USB 2.0 §9.1.1.5)
+        // and restarts the stream at a message boundary: a host that opens the device gets fresh
+        // messages, not what queued up (and overflowed) while no program was reading.
+        if (stream_busy_) driver_.flush(kStreamInEndpoint);
+        resetStream();
         stream_in_halted_ = false;
         command_out_halted_ = false;
         driver_.clearStall(kStreamInEndpoint);

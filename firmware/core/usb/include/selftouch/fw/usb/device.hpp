@@ -21,6 +21,9 @@
 // send (no message waits in a half-filled host buffer). Bulk OUT: a packet is accepted only while the
 // command buffer has room for a full packet (otherwise the host is NAKed: back-pressure, nothing lost).
 //
+// SET_INTERFACE(stream interface, 0) flushes the bulk IN queue: the host transport selects the
+// interface after claiming it, so its first bytes are the start of a fresh message.
+//
 // Contexts: every method runs in the stack's one context (main loop / model thread); none blocks.
 #pragma once
 

@@ -41,6 +41,9 @@ class UsbDriver {
   /// Queues one IN packet (size ≤ the endpoint's max packet size; 0 = ZLP). The data is copied or
   /// stays valid until the completion is reported.
   virtual void transmit(std::uint8_t ep_addr, const std::uint8_t* data, std::uint16_t size) = 0;
+  /// Discards the IN packet queued with transmit() that the host has not taken yet (no completion
+  /// is reported for it). No-op when none is queued.
+  virtual void flush(std::uint8_t ep_addr) = 0;
   /// Allows one OUT packet of up to `max_bytes` on the endpoint (until then the host is NAKed).
   virtual void armReceive(std::uint8_t ep_addr, std::uint16_t max_bytes) = 0;
   /// Halts an endpoint (host gets STALL) and discards its pending packet; for ep 0 / 0x80 the stall
