@@ -1,12 +1,12 @@
 // The USB/IP device model against a scripted "vhci_hcd": golden header bytes, enumeration,
 // streaming through bulk IN URBs, commands through bulk OUT, halts and unlinks.
+#include "selftouch/fwsim/usbip_model.hpp"
+
 #include <gtest/gtest.h>
 
 #include <cstring>
 #include <optional>
 #include <set>
-
-#include "selftouch/fwsim/usbip_model.hpp"
 
 namespace selftouch::fwsim {
 namespace {
@@ -14,8 +14,8 @@ namespace {
 using Bytes = std::vector<std::uint8_t>;
 
 Bytes be32(std::uint32_t v) {
-  return {static_cast<std::uint8_t>(v >> 24), static_cast<std::uint8_t>(v >> 16), static_cast<std::uint8_t>(v >> 8),
-          static_cast<std::uint8_t>(v)};
+  return {static_cast<std::uint8_t>(v >> 24), static_cast<std::uint8_t>(v >> 16),
+          static_cast<std::uint8_t>(v >> 8), static_cast<std::uint8_t>(v)};
 }
 
 struct Ret {
@@ -30,8 +30,8 @@ class Kernel {
     model.attach(2);
   }
 
-  Bytes submitBytes(std::uint32_t seq, std::uint32_t dir, std::uint32_t ep, std::int32_t length, const Bytes& setup,
-                    const Bytes& out = {}) {
+  Bytes submitBytes(std::uint32_t seq, std::uint32_t dir, std::uint32_t ep, std::int32_t length,
+                    const Bytes& setup, const Bytes& out = {}) {
     UsbipHeader h;
     h.command = kUsbipCmdSubmit;
     h.seqnum = seq;
@@ -60,7 +60,8 @@ class Kernel {
       pos += kUsbipHeaderBytes;
       if (r.header.command == kUsbipRetSubmit && in_seqs.count(r.header.seqnum) != 0) {
         const std::size_t n = r.header.word[1];
-        r.data.assign(o.begin() + static_cast<std::ptrdiff_t>(pos), o.begin() + static_cast<std::ptrdiff_t>(pos + n));
+        r.data.assign(o.begin() + static_cast<std::ptrdiff_t>(pos),
+                      o.begin() + static_cast<std::ptrdiff_t>(pos + n));
         pos += n;
       }
       out.push_back(r);
@@ -97,14 +98,21 @@ class Kernel {
 };
 
 Bytes setup(std::uint8_t t, std::uint8_t r, std::uint16_t v, std::uint16_t i, std::uint16_t l) {
-  return {t, r, static_cast<std::uint8_t>(v), static_cast<std::uint8_t>(v >> 8), static_cast<std::uint8_t>(i),
-          static_cast<std::uint8_t>(i >> 8), static_cast<std::uint8_t>(l), static_cast<std::uint8_t>(l >> 8)};
+  return {t,
+          r,
+          static_cast<std::uint8_t>(v),
+          static_cast<std::uint8_t>(v >> 8),
+          static_cast<std::uint8_t>(i),
+          static_cast<std::uint8_t>(i >> 8),
+          static_cast<std::uint8_t>(l),
+          static_cast<std::uint8_t>(l >> 8)};
 }
 
 TEST(UsbipModelTest, HeaderGoldenBytes) {
-  const Bytes cmd = {0, 0, 0, 1, 0, 0, 0, 5, 0, 1, 0, 2, 0, 0, 0, 1, 0, 0, 0, 0,  // basic
-                     0, 0, 2, 0, 0, 0, 0, 18, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0,  // flags, len, sf, np, interval
-                     0x80, 6, 0, 1, 0, 0, 18, 0};                                  // setup
+  const Bytes cmd = {
+      0,    0, 0, 1, 0, 0, 0,  5,  0, 1, 0, 2, 0, 0, 0, 1, 0, 0, 0, 0,  // basic
+      0,    0, 2, 0, 0, 0, 0,  18, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0,  // flags, len, sf, np, interval
+      0x80, 6, 0, 1, 0, 0, 18, 0};                                      // setup
   ASSERT_EQ(cmd.size(), kUsbipHeaderBytes);
   const UsbipHeader h = UsbipHeader::decode(cmd.data());
   EXPECT_EQ(h.command, kUsbipCmdSubmit);
@@ -126,7 +134,7 @@ TEST(UsbipModelTest, HeaderGoldenBytes) {
   ASSERT_EQ(out.size(), kUsbipHeaderBytes + 18);
   const Bytes ret_header(out.begin(), out.begin() + kUsbipHeaderBytes);
   Bytes expected = {0, 0, 0, 3, 0, 0, 0, 5, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0};  // RET_SUBMIT, seq 5
-  for (std::uint32_t w : {0u, 18u, 0u, 0u, 0u}) {                                  // status, actual, sf, np, ec
+  for (std::uint32_t w : {0u, 18u, 0u, 0u, 0u}) {  // status, actual, sf, np, ec
     const Bytes b = be32(w);
     expected.insert(expected.end(), b.begin(), b.end());
   }
@@ -187,7 +195,8 @@ TEST(UsbipModelTest, CommandsThroughBulkOutWithBackPressure) {
   ASSERT_TRUE(k.control(setup(0x00, 9, 1, 0, 0)));
   Bytes cmd(1000);
   for (std::size_t i = 0; i < cmd.size(); ++i) cmd[i] = static_cast<std::uint8_t>(i * 3);
-  k.send(k.submitBytes(k.next_seq++, kUsbipDirOut, 1, static_cast<std::int32_t>(cmd.size()), Bytes(8, 0), cmd));
+  k.send(
+      k.submitBytes(k.next_seq++, kUsbipDirOut, 1, static_cast<std::int32_t>(cmd.size()), Bytes(8, 0), cmd));
   EXPECT_TRUE(k.rets().empty());  // the stack's 512-byte buffer is full: the URB waits (NAK)
   Bytes got(2000);
   std::size_t n = 0;
@@ -221,7 +230,7 @@ TEST(UsbipModelTest, HaltFailsUrbsUntilCleared) {
   r = k.rets();
   ASSERT_EQ(r.size(), 1u);
   EXPECT_EQ(static_cast<std::int32_t>(r[0].header.word[0]), kUsbipEpipe);  // still halted
-  ASSERT_TRUE(k.control(setup(0x02, 1, 0, 0x81, 0)));                        // CLEAR_FEATURE(HALT)
+  ASSERT_TRUE(k.control(setup(0x02, 1, 0, 0x81, 0)));                      // CLEAR_FEATURE(HALT)
   k.submitIn(512);
   r = k.rets();
   ASSERT_EQ(r.size(), 1u);

@@ -79,7 +79,8 @@ bool UsbipDeviceModel::receive(std::span<const std::uint8_t> bytes) {
       break;
     }
     const auto length = static_cast<std::int32_t>(h.word[1]);
-    if (length < 0 || static_cast<std::size_t>(length) > kMaxTransferBytes || (h.word[3] != 0 && h.word[3] != 0xFFFFFFFFu)) {
+    if (length < 0 || static_cast<std::size_t>(length) > kMaxTransferBytes ||
+        (h.word[3] != 0 && h.word[3] != 0xFFFFFFFFu)) {
       ++counters_.protocol_errors;  // negative/huge length, or isochronous packets (none here)
       ok = false;
       break;
@@ -100,8 +101,8 @@ bool UsbipDeviceModel::receive(std::span<const std::uint8_t> bytes) {
   return ok;
 }
 
-void UsbipDeviceModel::sendRet(const UsbipHeader& cmd, std::int32_t status, std::span<const std::uint8_t> data,
-                               std::size_t actual_length) {
+void UsbipDeviceModel::sendRet(const UsbipHeader& cmd, std::int32_t status,
+                               std::span<const std::uint8_t> data, std::size_t actual_length) {
   UsbipHeader r;
   r.command = kUsbipRetSubmit;
   r.seqnum = cmd.seqnum;
@@ -149,7 +150,8 @@ void UsbipDeviceModel::handleUnlink(const UsbipHeader& cmd) {
   const std::uint32_t target = cmd.word[0];
   std::int32_t status = 0;  // already completed (its RET_SUBMIT went out before)
   for (auto* queue : {&in_urbs_, &out_urbs_}) {
-    const auto it = std::find_if(queue->begin(), queue->end(), [&](const Urb& u) { return u.cmd.seqnum == target; });
+    const auto it =
+        std::find_if(queue->begin(), queue->end(), [&](const Urb& u) { return u.cmd.seqnum == target; });
     if (it != queue->end()) {
       queue->erase(it);
       status = kUsbipEconnreset;
@@ -257,12 +259,15 @@ void UsbipDeviceModel::process() {
     Endpoint& out1 = ep(fw::usb::kCommandOutEndpoint);
     if (out_urbs_.empty() || !out1.armed || out1.stalled) break;
     Urb& urb = out_urbs_.front();
-    const std::size_t n = std::min<std::size_t>({fw::usb::kMaxPacketBytes, *out1.armed, urb.data.size() - urb.offset});
+    const std::size_t n =
+        std::min<std::size_t>({fw::usb::kMaxPacketBytes, *out1.armed, urb.data.size() - urb.offset});
     out1.armed.reset();
-    device_->onOutPacket(fw::usb::kCommandOutEndpoint, urb.data.data() + urb.offset, static_cast<std::uint16_t>(n));
+    device_->onOutPacket(fw::usb::kCommandOutEndpoint, urb.data.data() + urb.offset,
+                         static_cast<std::uint16_t>(n));
     urb.offset += n;
     // A transfer ends with a short packet; a zero-length URB is one ZLP.
-    if (urb.offset >= urb.data.size() && (n < fw::usb::kMaxPacketBytes || urb.data.empty() || urb.offset == urb.length)) {
+    if (urb.offset >= urb.data.size() &&
+        (n < fw::usb::kMaxPacketBytes || urb.data.empty() || urb.offset == urb.length)) {
       completeOut(urb, 0, urb.offset);
       out_urbs_.pop_front();
     }
@@ -293,7 +298,9 @@ void UsbipDeviceModel::transmit(std::uint8_t ep_addr, const std::uint8_t* data, 
 
 void UsbipDeviceModel::flush(std::uint8_t ep_addr) { ep(ep_addr).packet.reset(); }
 
-void UsbipDeviceModel::armReceive(std::uint8_t ep_addr, std::uint16_t max_bytes) { ep(ep_addr).armed = max_bytes; }
+void UsbipDeviceModel::armReceive(std::uint8_t ep_addr, std::uint16_t max_bytes) {
+  ep(ep_addr).armed = max_bytes;
+}
 
 void UsbipDeviceModel::stall(std::uint8_t ep_addr) {
   Endpoint& e = ep(ep_addr);

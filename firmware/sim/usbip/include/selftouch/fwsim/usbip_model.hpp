@@ -51,10 +51,10 @@ inline constexpr std::uint32_t kUsbipRetUnlink = 0x00000004;
 inline constexpr std::size_t kUsbipHeaderBytes = 48;
 inline constexpr std::uint32_t kUsbipDirOut = 0;
 inline constexpr std::uint32_t kUsbipDirIn = 1;
-inline constexpr std::int32_t kUsbipEpipe = -32;       // -EPIPE: endpoint stalled
-inline constexpr std::int32_t kUsbipEconnreset = -104; // -ECONNRESET: unlinked
-inline constexpr std::int32_t kUsbipEoverflow = -75;   // -EOVERFLOW: packet larger than the buffer left
-inline constexpr std::int32_t kUsbipEproto = -71;      // -EPROTO: the device did not answer
+inline constexpr std::int32_t kUsbipEpipe = -32;        // -EPIPE: endpoint stalled
+inline constexpr std::int32_t kUsbipEconnreset = -104;  // -ECONNRESET: unlinked
+inline constexpr std::int32_t kUsbipEoverflow = -75;    // -EOVERFLOW: packet larger than the buffer left
+inline constexpr std::int32_t kUsbipEproto = -71;       // -EPROTO: the device did not answer
 
 /// One 48-byte USB/IP header (any of the four commands), decoded.
 struct UsbipHeader {
@@ -108,7 +108,8 @@ class UsbipDeviceModel final : public fw::usb::UsbDriver {
 
   // ---- fw::usb::UsbDriver ----
   void setAddress(std::uint8_t address) override { address_ = address; }
-  void openEndpoint(std::uint8_t ep_addr, fw::usb::EndpointType type, std::uint16_t max_packet_bytes) override;
+  void openEndpoint(std::uint8_t ep_addr, fw::usb::EndpointType type,
+                    std::uint16_t max_packet_bytes) override;
   void closeEndpoints() override;
   void transmit(std::uint8_t ep_addr, const std::uint8_t* data, std::uint16_t size) override;
   void flush(std::uint8_t ep_addr) override;

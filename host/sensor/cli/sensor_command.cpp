@@ -1,0 +1,439 @@
+// `selftouch sensor list|info|stream|record|replay` (docs/usb.md, "Command line").
+#include <atomic>
+#include <chrono>
+#include <cstdio>
+#include <cstring>
+#include <map>
+#include <mutex>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "selftouch/app/cli.hpp"
+#include "selftouch/host/error.hpp"
+#include "selftouch/host/json.hpp"
+#include "selftouch/sensor/sensor_client.hpp"
+#include "selftouch/transport/usb_transport.hpp"
+
+namespace selftouch::host {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+void usage() {
+  std::printf(
+      "usage: selftouch sensor list [--json]\n"
+      "       selftouch sensor info URI [--json]\n"
+      "       selftouch sensor stream URI [--frames N] [--duration S] [--timeout S] [--print-every K]\n"
+      "                               [--tare] [--raw-decimation N] [--expect-reconnects N]\n"
+      "                               [--max-lost N] [--verify REFERENCE_URI] [--json]\n"
+      "       selftouch sensor record URI --out FILE.strec [--frames N] [--duration S] [--json]\n"
+      "       selftouch sensor replay FILE.strec [--speed X] [--json]\n\n"
+      "URIs: usb://VID:PID[/SERIAL] (default usb://1209:0007), sim://[?rate_hz=R&seed=S&frames=N],\n"
+      "      replay://FILE[?speed=X], can://IFACE[/NODE]. Known schemes:\n");
+  registerSensorSchemes();
+  for (const auto& line : TransportRegistry::instance().describe()) std::printf("        %s\n", line.c_str());
+}
+
+std::string hex4(unsigned v) {
+  char b[8];
+  std::snprintf(b, sizeof(b), "%04x", v);
+  return b;
+}
+
+long long parseCount(const app::Args& args, const char* name, long long fallback) {
+  if (!args.hasOption(name)) return fallback;
+  try {
+    const long long v = std::stoll(args.option(name));
+    if (v < 0) throw std::invalid_argument("negative");
+    return v;
+  } catch (const std::exception&) {
+    throw ConfigError("<command line>", 0, std::string("--") + name,
+                      "expected a non-negative integer, got '" + args.option(name) + "'");
+  }
+}
+
+double parseSeconds(const app::Args& args, const char* name, double fallback) {
+  if (!args.hasOption(name)) return fallback;
+  try {
+    const double v = std::stod(args.option(name));
+    if (!(v >= 0)) throw std::invalid_argument("negative");
+    return v;
+  } catch (const std::exception&) {
+    throw ConfigError("<command line>", 0, std::string("--") + name,
+                      "expected seconds >= 0, got '" + args.option(name) + "'");
+  }
+}
+
+void writeStats(JsonWriter& j, const SensorStats& s) {
+  j.key("frames").value(static_cast<std::int64_t>(s.features.messages));
+  j.key("lost").value(static_cast<std::int64_t>(s.features.lost));
+  j.key("first_sequence").value(static_cast<std::int64_t>(s.features.first_sequence));
+  j.key("last_sequence").value(static_cast<std::int64_t>(s.features.last_sequence));
+  j.key("rate_hz").value(s.features.rateHz());
+  j.key("raw_frames").value(static_cast<std::int64_t>(s.raw.messages));
+  j.key("raw_lost").value(static_cast<std::int64_t>(s.raw.lost));
+  j.key("status_messages").value(static_cast<std::int64_t>(s.health.messages));
+  j.key("crc_errors").value(static_cast<std::int64_t>(s.crc_errors));
+  j.key("resyncs").value(static_cast<std::int64_t>(s.resyncs));
+  j.key("bad_messages").value(static_cast<std::int64_t>(s.bad_messages));
+  j.key("connects").value(static_cast<std::int64_t>(s.connects));
+  j.key("disconnects").value(static_cast<std::int64_t>(s.disconnects));
+  j.key("reconnects").value(static_cast<std::int64_t>(s.link.reconnects));
+  j.key("halts_cleared").value(static_cast<std::int64_t>(s.link.halts_cleared));
+  j.key("bytes").value(static_cast<std::int64_t>(s.link.bytes_received));
+  j.key("transfers").value(static_cast<std::int64_t>(s.link.transfers_completed));
+  j.key("latency_mean_us").value(s.latency.mean_us);
+  j.key("latency_p50_us").value(s.latency.p50_us);
+  j.key("latency_p99_us").value(s.latency.p99_us);
+  j.key("latency_max_us").value(s.latency.max_us);
+  j.key("device_scan_overruns").value(static_cast<std::int64_t>(s.last_health.scan_overruns));
+  j.key("device_dropped").value(static_cast<std::int64_t>(s.last_health.dropped_messages));
+}
+
+void printStats(const SensorStats& s) {
+  std::printf("frames %llu (seq %u..%u), lost %llu, %.1f Hz; raw %llu; status %llu\n",
+              static_cast<unsigned long long>(s.features.messages), s.features.first_sequence,
+              s.features.last_sequence, static_cast<unsigned long long>(s.features.lost), s.features.rateHz(),
+              static_cast<unsigned long long>(s.raw.messages),
+              static_cast<unsigned long long>(s.health.messages));
+  std::printf(
+      "integrity: %llu CRC errors, %llu resyncs, %llu bad messages; link: %llu connects, %llu disconnects, "
+      "%llu halts cleared\n",
+      static_cast<unsigned long long>(s.crc_errors), static_cast<unsigned long long>(s.resyncs),
+      static_cast<unsigned long long>(s.bad_messages), static_cast<unsigned long long>(s.connects),
+      static_cast<unsigned long long>(s.disconnects), static_cast<unsigned long long>(s.link.halts_cleared));
+  std::printf("latency above the fastest frame: mean %.1f us, p50 %.0f us, p99 %.0f us, max %.1f us\n",
+              s.latency.mean_us, s.latency.p50_us, s.latency.p99_us, s.latency.max_us);
+}
+
+void printInfo(const DeviceInfo& info) {
+  std::printf(
+      "link:      %s\nprotocol:  %u\nfirmware:  %s\nserial:    %s\narray:     %ux%u, pitch %d um\n"
+      "scan rate: %u Hz\n",
+      info.link.c_str(), info.protocol_version, info.firmware_version.c_str(), info.serial.c_str(), info.rows,
+      info.cols, info.pitch_um, info.frame_rate_hz);
+}
+
+void writeInfo(JsonWriter& j, const DeviceInfo& info) {
+  j.key("link").value(info.link);
+  j.key("protocol_version").value(static_cast<std::int64_t>(info.protocol_version));
+  j.key("firmware_version").value(info.firmware_version);
+  j.key("serial").value(info.serial);
+  j.key("rows").value(static_cast<std::int64_t>(info.rows));
+  j.key("cols").value(static_cast<std::int64_t>(info.cols));
+  j.key("pitch_um").value(static_cast<std::int64_t>(info.pitch_um));
+  j.key("scan_rate_hz").value(static_cast<std::int64_t>(info.frame_rate_hz));
+}
+
+bool isReplay(const std::string& uri) { return uriScheme(uri) == "replay"; }
+
+int runList(const app::Args& args) {
+  registerSensorSchemes();
+  const auto devices = listUsbDevices();
+  if (args.flag("json")) {
+    JsonWriter j;
+    j.beginObject().key("usb").beginArray();
+    for (const auto& d : devices) {
+      j.beginObject()
+          .key("uri")
+          .value(d.uri())
+          .key("port")
+          .value(d.port_path)
+          .key("bus")
+          .value(static_cast<std::int64_t>(d.bus));
+      j.key("address").value(static_cast<std::int64_t>(d.address)).key("serial").value(d.serial);
+      j.key("product")
+          .value(d.product)
+          .key("accessible")
+          .value(d.accessible)
+          .key("error")
+          .value(d.error)
+          .endObject();
+    }
+    j.endArray().key("schemes").beginArray();
+    for (const auto& s : TransportRegistry::instance().describe()) j.value(s);
+    j.endArray().endObject();
+    std::printf("%s\n", j.str().c_str());
+    return 0;
+  }
+  if (devices.empty()) {
+    std::printf("no selftouch USB device (%s:%s) found\n", hex4(kUsbDefaultVendorId).c_str(),
+                hex4(kUsbDefaultProductId).c_str());
+  }
+  for (const auto& d : devices) {
+    std::printf("%-32s port %s (bus %d addr %d) %s\n", d.uri().c_str(), d.port_path.c_str(), d.bus, d.address,
+                d.accessible ? d.product.c_str() : d.error.c_str());
+  }
+  std::printf("schemes:\n");
+  for (const auto& s : TransportRegistry::instance().describe()) std::printf("  %s\n", s.c_str());
+  return 0;
+}
+
+int runInfo(const std::string& uri, const app::Args& args) {
+  auto client = SensorClient::open(uri);
+  client->start();
+  const DeviceInfo info = client->deviceInfo(std::chrono::milliseconds(2000));
+  client->stop();
+  if (args.flag("json")) {
+    JsonWriter j;
+    j.beginObject().key("uri").value(uri);
+    writeInfo(j, info);
+    j.endObject();
+    std::printf("%s\n", j.str().c_str());
+  } else {
+    printInfo(info);
+  }
+  return 0;
+}
+
+/// Compares received feature frames with a reference run (e.g. the same sim:// scenario in-process):
+/// every received sequence number must carry exactly the reference's features and timestamp.
+std::string verifyAgainst(const std::string& reference_uri, const std::map<std::uint32_t, FeatureSample>& got,
+                          std::uint64_t* compared) {
+  auto ref = SensorClient::open(reference_uri);
+  std::map<std::uint32_t, FeatureSample> expected;
+  std::mutex m;
+  const std::uint32_t last = got.empty() ? 0 : got.rbegin()->first;
+  ref->setFeatureObserver([&](const FeatureSample& s) {
+    if (got.count(s.header.sequence) != 0) {
+      const std::lock_guard lock(m);
+      expected[s.header.sequence] = s;
+    }
+  });
+  ref->start();
+  const auto deadline = Clock::now() + std::chrono::seconds(120);
+  while (!ref->stats().ended && Clock::now() < deadline) {
+    if (ref->latestFeatures().sample.header.sequence >= last && ref->latestFeatures().count > 0) break;
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+  ref->stop();
+  std::uint64_t n = 0;
+  const std::lock_guard lock(m);
+  for (const auto& [seq, sample] : got) {
+    const auto it = expected.find(seq);
+    if (it == expected.end()) return "reference '" + reference_uri + "' has no frame " + std::to_string(seq);
+    if (!(it->second.features == sample.features) ||
+        it->second.header.device_time_us != sample.header.device_time_us) {
+      return "frame " + std::to_string(seq) + " differs from the reference (pressure " +
+             std::to_string(sample.features.pressure) + " vs " +
+             std::to_string(it->second.features.pressure) + ", t " +
+             std::to_string(sample.header.device_time_us) + " vs " +
+             std::to_string(it->second.header.device_time_us) + " us)";
+    }
+    ++n;
+  }
+  *compared = n;
+  return {};
+}
+
+int runStream(const std::string& uri, const app::Args& args, bool record) {
+  const long long frames_wanted = parseCount(args, "frames", record ? 0 : 1000);
+  const double duration_s = parseSeconds(args, "duration", 0);
+  const double timeout_s = parseSeconds(args, "timeout", 60);
+  const long long print_every = parseCount(args, "print-every", 0);
+  const long long raw_decimation = parseCount(args, "raw-decimation", 0);
+  const long long reconnects_wanted = parseCount(args, "expect-reconnects", 0);
+  const bool have_max_lost = args.hasOption("max-lost");
+  const long long max_lost = parseCount(args, "max-lost", 0);
+  const std::string verify = args.option("verify");
+  const bool json = args.flag("json");
+  if (record && !args.hasOption("out"))
+    throw ConfigError("<command line>", 0, "--out", "record needs --out FILE.strec");
+
+  auto client = SensorClient::open(uri);
+  std::map<std::uint32_t, FeatureSample> received;
+  std::mutex received_mutex;
+  std::atomic<std::uint64_t> raw_after_command{0};
+  std::atomic<bool> counting_raw{false};
+  if (!verify.empty()) {
+    client->setFeatureObserver([&](const FeatureSample& s) {
+      const std::lock_guard lock(received_mutex);
+      received[s.header.sequence] = s;
+    });
+  }
+  client->setRawObserver([&](const RawFrameSample&) {
+    if (counting_raw) ++raw_after_command;
+  });
+  if (record) client->startRecording(args.option("out"));
+  client->start();
+
+  std::string failure;
+  DeviceInfo info;
+  bool have_info = false;
+  if (!isReplay(uri)) {
+    info = client->deviceInfo(std::chrono::milliseconds(3000));  // also the protocol-version check
+    have_info = true;
+    if (!json) printInfo(info);
+  }
+
+  const auto t0 = Clock::now();
+  auto elapsed = [&] { return std::chrono::duration<double>(Clock::now() - t0).count(); };
+  bool tare_done = !args.flag("tare");
+  bool tare_ok = false;
+  std::int64_t tare_rtt_ns = 0;
+  std::uint64_t features_at_raw_command = 0;
+  bool raw_done = raw_decimation == 0;
+  bool raw_ok = false;
+  std::uint64_t last_print = 0;
+  for (;;) {
+    const SensorStats s = client->stats();
+    const std::uint64_t frames = s.features.messages;
+    if (!tare_done && frames >= 100) {
+      const CommandReply r = client->command(Command{CommandCode::kTare, 0}, std::chrono::milliseconds(2000));
+      tare_ok = r.ok();
+      tare_rtt_ns = r.round_trip_ns;
+      tare_done = true;
+      if (!tare_ok)
+        failure = "tare was not acknowledged (status " + std::to_string(static_cast<int>(r.status)) + ")";
+    }
+    if (!raw_done && frames >= 200) {
+      const CommandReply d =
+          client->command(Command{CommandCode::kSetRawDecimation, static_cast<std::uint32_t>(raw_decimation)},
+                          std::chrono::milliseconds(2000));
+      const CommandReply m = client->command(Command{CommandCode::kSetMode, 1},
+                                             std::chrono::milliseconds(2000));  // features + raw
+      raw_ok = d.ok() && m.ok();
+      features_at_raw_command = client->stats().features.messages;
+      counting_raw = true;
+      raw_done = true;
+      if (!raw_ok) failure = "raw decimation / mode command was not acknowledged";
+    }
+    if (print_every > 0 && frames >= last_print + static_cast<std::uint64_t>(print_every)) {
+      last_print = frames;
+      const LatestFeatures l = client->latestFeatures();
+      std::printf("seq %u t %llu us: p %u cop (%d, %d) um, regions %u, flags 0x%02x\n",
+                  l.sample.header.sequence, static_cast<unsigned long long>(l.sample.header.device_time_us),
+                  l.sample.features.pressure, l.sample.features.cop_x_um, l.sample.features.cop_y_um,
+                  l.sample.features.region_count, l.sample.features.flags);
+    }
+    const bool frames_reached = frames_wanted > 0 && frames >= static_cast<std::uint64_t>(frames_wanted);
+    const bool duration_reached = duration_s > 0 && elapsed() >= duration_s;
+    const bool reconnects_reached = s.link.reconnects >= static_cast<std::uint64_t>(reconnects_wanted);
+    if ((frames_reached || duration_reached || (frames_wanted == 0 && duration_s == 0)) &&
+        reconnects_reached && tare_done && raw_done) {
+      break;
+    }
+    if (s.ended) {
+      if (!isReplay(uri)) failure = "the stream ended early";
+      break;
+    }
+    if (elapsed() > timeout_s) {
+      failure = "timed out after " + std::to_string(timeout_s) + " s with " + std::to_string(frames) +
+                " frames" +
+                (reconnects_reached ? ""
+                                    : " (" + std::to_string(s.link.reconnects) + " of " +
+                                          std::to_string(reconnects_wanted) + " reconnects)");
+      break;
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(2));
+  }
+  const std::uint64_t recorded_chunks = record ? client->stopRecording() : 0;
+  client->stop();
+  const SensorStats s = client->stats();
+  const double wall_s = elapsed();
+  double raw_ratio = 0;
+  if (raw_decimation > 0 && s.features.messages > features_at_raw_command) {
+    raw_ratio = static_cast<double>(raw_after_command.load()) /
+                static_cast<double>(s.features.messages - features_at_raw_command);
+    // Raw frames follow every N-th scan frame: the ratio must be 1/N (within one frame either way).
+    const double expected = 1.0 / static_cast<double>(raw_decimation);
+    const double tolerance = 2.0 / static_cast<double>(s.features.messages - features_at_raw_command);
+    if (failure.empty() && std::abs(raw_ratio - expected) > tolerance + 0.01 * expected) {
+      failure = "raw frames arrived at ratio " + std::to_string(raw_ratio) + ", expected 1/" +
+                std::to_string(raw_decimation);
+    }
+  }
+  if (failure.empty() && have_max_lost && s.features.lost > static_cast<std::uint64_t>(max_lost)) {
+    failure =
+        std::to_string(s.features.lost) + " feature frames lost (allowed " + std::to_string(max_lost) + ")";
+  }
+  std::uint64_t verified = 0;
+  if (failure.empty() && !verify.empty()) {
+    std::map<std::uint32_t, FeatureSample> copy;
+    {
+      const std::lock_guard lock(received_mutex);
+      copy = received;
+    }
+    failure = verifyAgainst(verify, copy, &verified);
+  }
+
+  if (json) {
+    JsonWriter j;
+    j.beginObject().key("uri").value(uri).key("ok").value(failure.empty()).key("error").value(failure);
+    j.key("wall_s").value(wall_s);
+    writeStats(j, s);
+    if (have_info)
+      j.key("serial")
+          .value(info.serial)
+          .key("protocol_version")
+          .value(static_cast<std::int64_t>(info.protocol_version));
+    if (args.flag("tare"))
+      j.key("tare_ack")
+          .value(tare_ok)
+          .key("tare_round_trip_us")
+          .value(static_cast<double>(tare_rtt_ns) / 1000.0);
+    if (raw_decimation > 0) j.key("raw_command_ack").value(raw_ok).key("raw_ratio").value(raw_ratio);
+    if (!verify.empty()) j.key("verified_frames").value(static_cast<std::int64_t>(verified));
+    if (record)
+      j.key("recorded_chunks")
+          .value(static_cast<std::int64_t>(recorded_chunks))
+          .key("out")
+          .value(args.option("out"));
+    j.endObject();
+    std::printf("%s\n", j.str().c_str());
+  } else {
+    printStats(s);
+    if (!verify.empty() && failure.empty())
+      std::printf("verified %llu frames against %s\n", static_cast<unsigned long long>(verified),
+                  verify.c_str());
+    if (record)
+      std::printf("recorded %llu chunks into %s\n", static_cast<unsigned long long>(recorded_chunks),
+                  args.option("out").c_str());
+  }
+  if (!failure.empty()) {
+    std::fprintf(stderr, "selftouch sensor: %s: %s\n", uri.c_str(), failure.c_str());
+    return 1;
+  }
+  return 0;
+}
+
+int sensorMain(int argc, char** argv) {
+  if (argc < 2 || std::strcmp(argv[1], "--help") == 0 || std::strcmp(argv[1], "help") == 0) {
+    usage();
+    return argc < 2 ? 2 : 0;
+  }
+  const std::string verb = argv[1];
+  const app::Args args(argc - 1, argv + 1, {"json", "tare", "help"},
+                       {"frames", "duration", "timeout", "print-every", "raw-decimation", "expect-reconnects",
+                        "max-lost", "verify", "out", "speed"});
+  if (!args.error().empty()) {
+    std::fprintf(stderr, "selftouch sensor %s: %s\n", verb.c_str(), args.error().c_str());
+    return 2;
+  }
+  const auto& pos = args.positionals();
+  if (verb == "list") return runList(args);
+  if (pos.empty()) {
+    std::fprintf(stderr, "selftouch sensor %s: missing URI\n", verb.c_str());
+    usage();
+    return 2;
+  }
+  if (verb == "info") return runInfo(pos[0], args);
+  if (verb == "stream") return runStream(pos[0], args, false);
+  if (verb == "record") return runStream(pos[0], args, true);
+  if (verb == "replay") {
+    const std::string uri =
+        "replay://" + pos[0] + (args.hasOption("speed") ? "?speed=" + args.option("speed") : "");
+    return runStream(uri, args, false);
+  }
+  std::fprintf(stderr, "selftouch sensor: unknown verb '%s'\n", verb.c_str());
+  usage();
+  return 2;
+}
+
+}  // namespace
+}  // namespace selftouch::host
+
+SELFTOUCH_CLI_COMMAND(
+    "sensor", "list, inspect, stream, record and replay tactile sensors (usb://, sim://, replay://, can://)",
+    &selftouch::host::sensorMain);

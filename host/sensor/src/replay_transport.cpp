@@ -1,0 +1,117 @@
+// replay://FILE[?speed=X] — a .strec recording played through the real stream decoder.
+//
+// speed 1 (default) keeps the recorded pacing, speed X plays X times faster, speed 0 as fast as
+// possible. Host receive times are the recorded ones shifted to the replay's start (speed 1), or the
+// recorded ones unchanged (speed 0), so latency statistics of a full-speed replay equal the original.
+#include <atomic>
+#include <thread>
+
+#include "selftouch/host/error.hpp"
+#include "selftouch/sensor/recording.hpp"
+#include "selftouch/sensor/sensor_client.hpp"
+#include "selftouch/transport/usb_stream.hpp"
+
+namespace selftouch::host {
+namespace {
+
+class ReplayTransport final : public Transport {
+ public:
+  explicit ReplayTransport(std::string uri) : uri_(std::move(uri)), session_(uri_) {
+    std::string body = uriBody(uri_);
+    const auto q = body.find('?');
+    if (q != std::string::npos) {
+      const std::string query = body.substr(q + 1);
+      body = body.substr(0, q);
+      if (query.rfind("speed=", 0) != 0)
+        throw DeviceError("'" + uri_ + "': unknown option (expected ?speed=X)");
+      try {
+        speed_ = std::stod(query.substr(6));
+      } catch (const std::exception&) {
+        throw DeviceError("'" + uri_ + "': speed must be a number");
+      }
+      if (!(speed_ >= 0)) throw DeviceError("'" + uri_ + "': speed must be >= 0");
+    }
+    path_ = body;
+    if (path_.empty()) throw DeviceError("'" + uri_ + "': expected replay://FILE");
+    recording_ = readRecording(path_);  // throws ConfigError naming the file
+  }
+  ~ReplayTransport() override { stop(); }
+
+  std::string uri() const override { return uri_; }
+
+  void start(TransportSink& sink) override {
+    if (thread_.joinable()) return;
+    session_.setSink(&sink);
+    stopping_ = false;
+    thread_ = std::thread([this, &sink] { run(sink); });
+  }
+
+  void stop() noexcept override {
+    if (!thread_.joinable()) return;
+    stopping_ = true;
+    thread_.join();
+  }
+
+  CommandReply command(const Command&, std::chrono::milliseconds) override {
+    CommandReply r;
+    r.status = ReplyStatus::kNotConnected;  // a recording cannot take commands
+    return r;
+  }
+
+  DeviceInfo deviceInfo(std::chrono::milliseconds) override {
+    DeviceInfo info;
+    info.protocol_version = wire::kProtocolVersion;
+    info.link = "replay " + path_ + " (" + std::to_string(recording_.chunks.size()) + " chunks, " +
+                std::to_string(recording_.bytes) + " bytes)";
+    return info;
+  }
+
+  TransportCounters counters() const override {
+    TransportCounters c;
+    c.bytes_received = bytes_.load();
+    c.transfers_completed = chunks_.load();
+    return c;
+  }
+
+ private:
+  void run(TransportSink& sink) {
+    session_.onConnected();
+    const std::int64_t start_now = monotonicNowNs();
+    const std::int64_t first = recording_.chunks.empty() ? 0 : recording_.chunks.front().host_ns;
+    for (const auto& chunk : recording_.chunks) {
+      if (stopping_) break;
+      std::int64_t host_ns = chunk.host_ns;
+      if (speed_ > 0) {
+        const auto due =
+            start_now + static_cast<std::int64_t>(static_cast<double>(chunk.host_ns - first) / speed_);
+        while (!stopping_ && monotonicNowNs() < due) {
+          std::this_thread::sleep_for(
+              std::chrono::nanoseconds(std::min<std::int64_t>(due - monotonicNowNs(), 5'000'000)));
+        }
+        host_ns = due;
+      }
+      session_.onBytes(chunk.bytes, host_ns);
+      bytes_ += chunk.bytes.size();
+      ++chunks_;
+    }
+    sink.onLinkState(LinkState::kEnded);
+  }
+
+  std::string uri_;
+  std::string path_;
+  double speed_ = 1.0;
+  Recording recording_;
+  UsbStreamSession session_;
+  std::thread thread_;
+  std::atomic<bool> stopping_{false};
+  std::atomic<std::uint64_t> bytes_{0};
+  std::atomic<std::uint64_t> chunks_{0};
+};
+
+}  // namespace
+
+std::unique_ptr<Transport> makeReplayTransport(const std::string& uri) {
+  return std::make_unique<ReplayTransport>(uri);
+}
+
+}  // namespace selftouch::host

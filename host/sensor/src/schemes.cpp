@@ -1,0 +1,21 @@
+#include <mutex>
+
+#include "selftouch/sensor/sensor_client.hpp"
+
+namespace selftouch::host {
+
+std::unique_ptr<Transport> makeReplayTransport(const std::string& uri);
+std::unique_ptr<Transport> makeSimTransport(const std::string& uri);
+
+void registerSensorSchemes() {
+  static std::once_flag once;
+  std::call_once(once, [] {
+    auto& r = TransportRegistry::instance();
+    r.add("replay", "FILE[?speed=X]  a .strec recording (speed 0 = as fast as possible)",
+          &makeReplayTransport);
+    r.add("sim", "[?rate_hz=R&seed=S&frames=N]  the firmware core + frame simulator in-process",
+          &makeSimTransport);
+  });
+}
+
+}  // namespace selftouch::host
