@@ -221,3 +221,78 @@ TEST(WireCan, CommandsRoundTripAndNack) {
 
 }  // namespace
 }  // namespace selftouch::wire
+
+namespace selftouch::wire {
+namespace {
+
+// CAN decoders on random frames: never crash; anything accepted re-encodes to the same bytes.
+TEST(WireCanFuzz, RandomFrames) {
+  std::mt19937 rng(77);
+  int accepted = 0;
+  for (int i = 0; i < 50000; ++i) {
+    CanFrame f;
+    f.id = rng() % 4 == 0 ? static_cast<std::uint32_t>(rng() % 0x800)
+                          : 0x100u + static_cast<std::uint32_t>(rng() % 0x50);
+    f.extended = rng() % 16 == 0;
+    f.remote = rng() % 16 == 0;
+    f.dlc = rng() % 8 == 0 ? static_cast<std::uint8_t>(rng() % 9) : 8;
+    for (auto& b : f.data) b = static_cast<std::uint8_t>(rng());
+    if (rng() % 2 == 0) f.data[7] = canE2eCrc(f.id, f.data);  // half of them with a valid E2E CRC
+    Result<CanAddress> a = classifyCanFrame(f);
+    if (!a.isOk()) {
+      EXPECT_FALSE(decodeCanFeatures(f).isOk());
+      EXPECT_FALSE(decodeCanCommand(f).ok());
+      continue;
+    }
+    const std::uint8_t node = a->node;
+    switch (a->kind) {
+      case CanKind::kFeature:
+        if (Result<CanFeatures> d = decodeCanFeatures(f); d.isOk()) {
+          ++accepted;
+          features::ContactFeatures c;
+          c.pressure = d->pressure;
+          c.cop_x_um = d->cop_x_um;
+          c.cop_y_um = d->cop_y_um;
+          c.flags = d->flags;
+          c.region_count = d->region_count;
+          ASSERT_EQ(*encodeCanFeatures(node, d->sequence4, c), f);
+        }
+        break;
+      case CanKind::kTimeSync:
+        if (Result<CanTimeSync> d = decodeCanTimeSync(f); d.isOk()) {
+          ++accepted;
+          ASSERT_EQ(*encodeCanTimeSync(node, *d), f);
+        }
+        break;
+      case CanKind::kHealth:
+        if (Result<CanHealth> d = decodeCanHealth(f); d.isOk()) {
+          ++accepted;
+          ASSERT_EQ(*encodeCanHealth(node, *d), f);
+        }
+        break;
+      case CanKind::kReply:
+        if (Result<Reply> d = decodeCanReply(f); d.isOk()) {
+          ++accepted;
+          ASSERT_EQ(*encodeCanReply(node, *d), f);
+        }
+        break;
+      case CanKind::kCommand: {
+        const CanCommandDecode d = decodeCanCommand(f);
+        ASSERT_LE(static_cast<std::uint8_t>(d.reason), kMaxNackReason);
+        if (d.ok()) {
+          ++accepted;
+          Result<CanFrame> again = encodeCanCommand(node, d.sequence, d.command);
+          ASSERT_TRUE(again.isOk());
+          // Unused argument bytes are ignored on receive and sent as 0: compare the used ones.
+          ASSERT_EQ(again->data[0], f.data[0]);
+          ASSERT_EQ(again->data[1], f.data[1]);
+        }
+        break;
+      }
+    }
+  }
+  EXPECT_GT(accepted, 1000);
+}
+
+}  // namespace
+}  // namespace selftouch::wire

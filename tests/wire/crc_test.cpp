@@ -27,6 +27,12 @@ TEST(WireCrc, Crc32cCheckValue) {
   EXPECT_EQ(crc32c(std::span<const std::uint8_t>()), 0x00000000u);
 }
 
+TEST(WireCrc, PortableCheckValue) {
+  EXPECT_EQ(crc32cFinal(crc32cUpdatePortable(kCrc32cInit, kCheckInput.data(), kCheckInput.size())),
+            0xE3069283u);
+  RecordProperty("hardware_crc32c", crc32cIsHardwareAccelerated() ? "yes" : "no");
+}
+
 TEST(WireCrc, Crc8CheckValue) {
   EXPECT_EQ(crc8(kCheckInput), 0x4Bu);  // the catalogue check value of CRC-8/SAE-J1850
 }
@@ -39,8 +45,11 @@ TEST(WireCrc, SliceBy8MatchesBitwiseForEveryLengthAndAlignment) {
     for (std::size_t len = 0; len + offset <= 200; ++len) {
       std::vector<std::uint8_t> part(data.begin() + static_cast<std::ptrdiff_t>(offset),
                                      data.begin() + static_cast<std::ptrdiff_t>(offset + len));
-      ASSERT_EQ(crc32c(std::span<const std::uint8_t>(data.data() + offset, len)), crc32cBitwise(part))
+      const std::uint32_t expected = crc32cBitwise(part);
+      ASSERT_EQ(crc32c(std::span<const std::uint8_t>(data.data() + offset, len)), expected)
           << "offset " << offset << " len " << len;
+      ASSERT_EQ(crc32cFinal(crc32cUpdatePortable(kCrc32cInit, data.data() + offset, len)), expected)
+          << "portable, offset " << offset << " len " << len;
     }
   }
 }

@@ -356,3 +356,82 @@ TEST(WireErrors, StreamOfEveryType) {
 
 }  // namespace
 }  // namespace selftouch::wire
+
+namespace selftouch::wire {
+namespace {
+
+TEST(WireNames, StableNames) {
+  EXPECT_STREQ(toString(Opcode::kSetThreshold), "set_threshold");
+  EXPECT_STREQ(toString(static_cast<Opcode>(0x7F)), "unknown");
+  EXPECT_STREQ(toString(NackReason::kBadCrc), "bad_crc");
+  EXPECT_STREQ(toString(StreamMode::kFeaturesAndRaw), "features_and_raw");
+  EXPECT_STREQ(toString(MessageType::kNack), "nack");
+  EXPECT_STREQ(toString(static_cast<MessageType>(0x99)), "unknown");
+  EXPECT_STREQ(toString(Stream::kReply), "reply");
+  for (std::uint8_t op = 1; op <= kMaxOpcode; ++op)
+    EXPECT_STRNE(toString(static_cast<Opcode>(op)), "unknown");
+  for (std::uint8_t r = 0; r <= kMaxNackReason; ++r)
+    EXPECT_STRNE(toString(static_cast<NackReason>(r)), "unknown");
+}
+
+// Message decoders on arbitrary (CRC-valid) payloads: any type byte, any length, any content. They
+// must never read out of bounds (ASan) and must either fail cleanly or produce a value whose
+// re-encoding reproduces the known prefix of the payload.
+TEST(WireFuzz, MessageDecodersOnRandomPayloads) {
+  std::mt19937 rng(42);
+  Buffer buf{};
+  std::vector<std::uint8_t> payload;
+  int ok_count = 0;
+  for (int i = 0; i < 20000; ++i) {
+    const auto len = static_cast<std::size_t>(rng() % 3 == 0 ? rng() % (kMaxPayloadSize + 1) : rng() % 100);
+    payload.resize(len);
+    for (auto& b : payload) b = static_cast<std::uint8_t>(rng());
+    const auto type = static_cast<MessageType>(rng() % 8 == 0 ? rng() % 256 : 1 + rng() % 6);
+    Result<std::size_t> n = encodeFrame(buf, type, {static_cast<std::uint32_t>(i), 0}, payload);
+    ASSERT_TRUE(n.isOk());
+    const FrameView v = frameOf(buf, n);
+    Buffer again{};
+    if (Result<features::ContactFeatures> f = decodeFeatureFrame(v); f.isOk()) {
+      ++ok_count;
+      Result<std::size_t> m = encodeFeatureFrame(again, {}, *f);
+      ASSERT_TRUE(std::equal(again.begin() + kHeaderSize, again.begin() + kHeaderSize + kFeaturePayloadSize,
+                             payload.begin()));
+      (void)m;
+    }
+    if (Result<RawFrame> r = decodeRawFrame(v); r.isOk()) {
+      ++ok_count;
+      for (std::uint16_t t : r->taxels) ASSERT_LE(t, geometry::kAdcMax);
+    }
+    if (Result<StatusReport> s = decodeStatus(v); s.isOk()) {
+      ++ok_count;
+      ASSERT_TRUE(encodeStatus(again, {}, *s).isOk());
+      ASSERT_TRUE(std::equal(again.begin() + kHeaderSize, again.begin() + kHeaderSize + kStatusPayloadSize,
+                             payload.begin()));
+    }
+    if (Result<DeviceInfo> d = decodeDeviceInfo(v); d.isOk()) {
+      ++ok_count;
+      ASSERT_TRUE(encodeDeviceInfo(again, {}, *d).isOk());
+      ASSERT_TRUE(std::equal(again.begin() + kHeaderSize,
+                             again.begin() + kHeaderSize + kDeviceInfoPayloadSize, payload.begin()));
+    }
+    if (Result<Reply> r = decodeReply(v); r.isOk()) {
+      ++ok_count;
+      ASSERT_TRUE(encodeReply(again, {}, *r).isOk());
+    }
+    // Commands: every outcome is either a valid command (which re-encodes to the same payload) or a
+    // NACK reason in the table.
+    const CommandDecode c = decodeCommand(v);
+    ASSERT_LE(static_cast<std::uint8_t>(c.reason), kMaxNackReason);
+    if (c.ok()) {
+      ++ok_count;
+      Result<std::size_t> m = encodeCommand(again, {}, c.command);
+      ASSERT_TRUE(m.isOk());
+      ASSERT_EQ(*m, kFrameOverhead + len);
+      ASSERT_TRUE(std::equal(payload.begin(), payload.end(), again.begin() + kHeaderSize));
+    }
+  }
+  EXPECT_GT(ok_count, 1000);
+}
+
+}  // namespace
+}  // namespace selftouch::wire

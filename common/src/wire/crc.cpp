@@ -1,6 +1,12 @@
 #include "selftouch/wire/crc.hpp"
 
 #include <array>
+#include <cstring>
+
+#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
+#include <nmmintrin.h>
+#define SELFTOUCH_CRC32C_X86_HW 1
+#endif
 
 #include "selftouch/wire/byte_order.hpp"
 
@@ -36,9 +42,57 @@ constexpr std::array<std::uint8_t, 256> makeCrc8Table() {
 }
 constexpr std::array<std::uint8_t, 256> kCrc8Table = makeCrc8Table();
 
+#if defined(SELFTOUCH_CRC32C_X86_HW)
+// SSE4.2 `crc32` computes exactly this CRC (reflected 0x82F63B78, no init/xorout applied), 8 bytes
+// per instruction. Host-only optimisation: the MCU build never compiles it.
+__attribute__((target("sse4.2"))) std::uint32_t crc32cHardware(std::uint32_t state, const std::uint8_t* data,
+                                                               std::size_t size) {
+  std::uint64_t c = state;
+  while (size >= 8) {
+    std::uint64_t word;
+    std::memcpy(&word, data, sizeof word);
+    c = _mm_crc32_u64(c, word);
+    data += 8;
+    size -= 8;
+  }
+  auto c32 = static_cast<std::uint32_t>(c);
+  if (size >= 4) {
+    std::uint32_t word;
+    std::memcpy(&word, data, sizeof word);
+    c32 = _mm_crc32_u32(c32, word);
+    data += 4;
+    size -= 4;
+  }
+  while (size-- > 0) c32 = _mm_crc32_u8(c32, *data++);
+  return c32;
+}
+
+bool detectSse42() {
+  __builtin_cpu_init();
+  return __builtin_cpu_supports("sse4.2") != 0;
+}
+// Before this initialiser has run (static initialisation order) the portable path is used: same result.
+const bool kHaveSse42 = detectSse42();
+#endif
+
 }  // namespace
 
+bool crc32cIsHardwareAccelerated() {
+#if defined(SELFTOUCH_CRC32C_X86_HW)
+  return kHaveSse42;
+#else
+  return false;
+#endif
+}
+
 std::uint32_t crc32cUpdate(std::uint32_t state, const std::uint8_t* data, std::size_t size) {
+#if defined(SELFTOUCH_CRC32C_X86_HW)
+  if (kHaveSse42) return crc32cHardware(state, data, size);
+#endif
+  return crc32cUpdatePortable(state, data, size);
+}
+
+std::uint32_t crc32cUpdatePortable(std::uint32_t state, const std::uint8_t* data, std::size_t size) {
   const auto& t = kCrc32cTables;
   std::uint32_t c = state;
   while (size >= 8) {

@@ -137,6 +137,106 @@ std::size_t writeCommandPayload(std::uint8_t* p, const Command& c) {
 
 }  // namespace
 
+const char* toString(Opcode opcode) {
+  switch (opcode) {
+    case Opcode::kStart:
+      return "start";
+    case Opcode::kStop:
+      return "stop";
+    case Opcode::kSetMode:
+      return "set_mode";
+    case Opcode::kSetRawDecimation:
+      return "set_raw_decimation";
+    case Opcode::kSetThreshold:
+      return "set_threshold";
+    case Opcode::kTare:
+      return "tare";
+    case Opcode::kLoadCalibration:
+      return "load_calibration";
+    case Opcode::kStoreCalibration:
+      return "store_calibration";
+    case Opcode::kUploadCalibration:
+      return "upload_calibration";
+    case Opcode::kGetDeviceInfo:
+      return "get_device_info";
+    case Opcode::kResetStatistics:
+      return "reset_statistics";
+    case Opcode::kEnterBootloader:
+      return "enter_bootloader";
+    case Opcode::kGetStatus:
+      return "get_status";
+  }
+  return "unknown";
+}
+
+const char* toString(NackReason reason) {
+  switch (reason) {
+    case NackReason::kNone:
+      return "none";
+    case NackReason::kUnknownOpcode:
+      return "unknown_opcode";
+    case NackReason::kMalformed:
+      return "malformed";
+    case NackReason::kBadArgument:
+      return "bad_argument";
+    case NackReason::kBadCrc:
+      return "bad_crc";
+    case NackReason::kBusy:
+      return "busy";
+    case NackReason::kUnsupportedVersion:
+      return "unsupported_version";
+  }
+  return "unknown";
+}
+
+const char* toString(StreamMode mode) {
+  switch (mode) {
+    case StreamMode::kFeatures:
+      return "features";
+    case StreamMode::kFeaturesAndRaw:
+      return "features_and_raw";
+    case StreamMode::kRaw:
+      return "raw";
+  }
+  return "unknown";
+}
+
+const char* toString(MessageType type) {
+  switch (type) {
+    case MessageType::kFeatureFrame:
+      return "feature_frame";
+    case MessageType::kRawFrame:
+      return "raw_frame";
+    case MessageType::kStatus:
+      return "status";
+    case MessageType::kDeviceInfo:
+      return "device_info";
+    case MessageType::kAck:
+      return "ack";
+    case MessageType::kNack:
+      return "nack";
+    case MessageType::kCommand:
+      return "command";
+  }
+  return "unknown";
+}
+
+const char* toString(Stream stream) {
+  switch (stream) {
+    case Stream::kFeature:
+      return "feature";
+    case Stream::kRaw:
+      return "raw";
+    case Stream::kStatus:
+      return "status";
+    case Stream::kReply:
+      return "reply";
+    case Stream::kCommand:
+      return "command";
+  }
+  return "unknown";
+}
+
 NackReason validateCommand(const Command& c) {
   switch (c.opcode) {
     case Opcode::kStart:

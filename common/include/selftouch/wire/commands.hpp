@@ -82,6 +82,12 @@ struct Command {
   CalibrationChunk chunk{};                 // kUploadCalibration
 };
 
+/// Stable lower-case names for logs and tools ("set_threshold", "bad_argument", ...); "unknown" for
+/// values outside the enums.
+const char* toString(Opcode opcode);
+const char* toString(NackReason reason);
+const char* toString(StreamMode mode);
+
 /// Checks the arguments of a command against their documented ranges: kNone, kUnknownOpcode,
 /// kMalformed (bad chunk count) or kBadArgument.
 NackReason validateCommand(const Command& command);

@@ -3,7 +3,8 @@
 // CRC-32C (Castagnoli), protects every USB stream message:
 //   width 32, poly 0x1EDC6F41 (reflected 0x82F63B78), init 0xFFFFFFFF, refin = refout = true,
 //   xorout 0xFFFFFFFF, check("123456789") = 0xE3069283.
-//   Table-driven, slice-by-8 (8 KiB of constant tables): ~1 byte/cycle on x86-64 and Cortex-M4.
+//   Table-driven, slice-by-8 (8 KiB of constant tables) everywhere; on x86-64 hosts whose CPU has
+//   SSE4.2 the same function uses the `crc32` instruction (bit-identical result, chosen at run time).
 //
 // CRC-8/SAE-J1850, the end-to-end check of the CAN frames (as AUTOSAR E2E profile 1 uses it):
 //   width 8, poly 0x1D, init 0xFF, refin = refout = false, xorout 0xFF, check("123456789") = 0x4B.
@@ -28,6 +29,10 @@ std::uint32_t crc32cUpdate(std::uint32_t state, const std::uint8_t* data, std::s
 inline std::uint32_t crc32cUpdate(std::uint32_t state, std::span<const std::uint8_t> data) {
   return crc32cUpdate(state, data.data(), data.size());
 }
+/// The portable slice-by-8 implementation (what the firmware runs); crc32cUpdate() equals it.
+std::uint32_t crc32cUpdatePortable(std::uint32_t state, const std::uint8_t* data, std::size_t size);
+/// True when crc32cUpdate() uses a hardware CRC-32C instruction on this machine.
+bool crc32cIsHardwareAccelerated();
 constexpr std::uint32_t crc32cFinal(std::uint32_t state) { return state ^ kCrc32cXorOut; }
 /// One-shot CRC-32C of `data`.
 inline std::uint32_t crc32c(std::span<const std::uint8_t> data) {

@@ -76,6 +76,10 @@ constexpr Stream streamOf(MessageType type) {
 }
 constexpr std::size_t streamIndex(Stream s) { return static_cast<std::size_t>(s); }
 
+/// Stable lower-case names for logs and tools ("feature_frame", "reply", ...); "unknown" otherwise.
+const char* toString(MessageType type);
+const char* toString(Stream stream);
+
 /// Header fields the encoder stamps on a message.
 struct Stamp {
   std::uint32_t sequence = 0;      // this message's number in its stream
