@@ -4,7 +4,11 @@
 #include <gtest/gtest.h>
 
 #include <array>
+#include <cctype>
 #include <cstdint>
+#include <fstream>
+#include <sstream>
+#include <string>
 #include <vector>
 
 #include "selftouch/wire/can_messages.hpp"
@@ -298,6 +302,42 @@ std::vector<CommandGolden> commandGoldens() {
         0x00, 0x10, 0xF4, 0xFF,                          // gain 4096 (1.0), offset −12
         0x88, 0x13, 0x2C, 0x01,                          // gain 5000, offset 300
         0x98, 0x6C, 0x51, 0xCB}});                       // CRC-32C 0xCB516C98
+  // Commands without arguments (sequence 7.., timestamp 1000 µs · sequence): payload = the opcode.
+  g.push_back({"stop",
+               cmd(Opcode::kStop),
+               {7, 7000},
+               {0xA5, 0x5A, 0x01, 0x40, 0x01, 0x00, 0x07, 0x00, 0x00, 0x00, 0x58, 0x1B, 0x00, 0x00, 0x02,
+                0x8E, 0x00, 0x9B, 0xB5}});
+  g.push_back({"tare",
+               cmd(Opcode::kTare),
+               {8, 8000},
+               {0xA5, 0x5A, 0x01, 0x40, 0x01, 0x00, 0x08, 0x00, 0x00, 0x00, 0x40, 0x1F, 0x00, 0x00, 0x06,
+                0xAD, 0xF0, 0x75, 0x3C}});
+  g.push_back({"load_calibration",
+               cmd(Opcode::kLoadCalibration),
+               {9, 9000},
+               {0xA5, 0x5A, 0x01, 0x40, 0x01, 0x00, 0x09, 0x00, 0x00, 0x00, 0x28, 0x23, 0x00, 0x00, 0x07,
+                0x2D, 0x86, 0x99, 0x60}});
+  g.push_back({"store_calibration",
+               cmd(Opcode::kStoreCalibration),
+               {10, 10000},
+               {0xA5, 0x5A, 0x01, 0x40, 0x01, 0x00, 0x0A, 0x00, 0x00, 0x00, 0x10, 0x27, 0x00, 0x00, 0x08,
+                0xC6, 0x58, 0xEA, 0x0D}});
+  g.push_back({"get_device_info",
+               cmd(Opcode::kGetDeviceInfo),
+               {11, 11000},
+               {0xA5, 0x5A, 0x01, 0x40, 0x01, 0x00, 0x0B, 0x00, 0x00, 0x00, 0xF8, 0x2A, 0x00, 0x00, 0x0A,
+                0xE0, 0x07, 0xF0, 0xCF}});
+  g.push_back({"reset_statistics",
+               cmd(Opcode::kResetStatistics),
+               {12, 12000},
+               {0xA5, 0x5A, 0x01, 0x40, 0x01, 0x00, 0x0C, 0x00, 0x00, 0x00, 0xE0, 0x2E, 0x00, 0x00, 0x0B,
+                0x48, 0x11, 0x9C, 0xCB}});
+  g.push_back({"get_status",
+               cmd(Opcode::kGetStatus),
+               {13, 13000},
+               {0xA5, 0x5A, 0x01, 0x40, 0x01, 0x00, 0x0D, 0x00, 0x00, 0x00, 0xC8, 0x32, 0x00, 0x00, 0x0D,
+                0x06, 0x7D, 0xCE, 0xA3}});
   return g;
 }
 
@@ -392,6 +432,23 @@ TEST(WireGolden, CanReply) {
   EXPECT_EQ(*back, nack);
 }
 
+TEST(WireGolden, CanReplyAckWithVersion) {
+  const Reply ack{11, 0x0A, NackReason::kNone, canVersionDetail(1, 0, 1, 2)};
+  Result<CanFrame> f = encodeCanReply(3, ack);
+  ASSERT_TRUE(f.isOk());
+  EXPECT_EQ(f->id, 0x133u);
+  EXPECT_EQ(f->data, (std::array<std::uint8_t, 8>{0x0A, 0x0B, 0x00, 0x02, 0x01, 0x00, 0x01, 0xB3}));
+  Result<Reply> back = decodeCanReply(*f);
+  ASSERT_TRUE(back.isOk());
+  EXPECT_EQ(*back, ack);
+}
+
+TEST(WireGolden, EveryOpcodeHasAGoldenCommand) {
+  std::array<bool, kMaxOpcode + 1> seen{};
+  for (const CommandGolden& g : commandGoldens()) seen[static_cast<std::size_t>(g.command.opcode)] = true;
+  for (std::uint8_t op = 1; op <= kMaxOpcode; ++op) EXPECT_TRUE(seen[op]) << int{op};
+}
+
 TEST(WireGolden, CanHealth) {
   CanHealth h;
   h.scan_overruns = 3;
@@ -409,6 +466,84 @@ TEST(WireGolden, CanHealth) {
   Result<CanHealth> back = decodeCanHealth(*f);
   ASSERT_TRUE(back.isOk());
   EXPECT_EQ(*back, h);
+}
+
+// ---- the document ------------------------------------------------------------------------------------
+
+// All two-digit upper-case hex tokens of docs/protocol.md, in order, separated by single spaces.
+std::string documentedHex() {
+  std::ifstream in(SELFTOUCH_PROTOCOL_MD);
+  EXPECT_TRUE(in.good()) << "cannot read " << SELFTOUCH_PROTOCOL_MD;
+  std::stringstream text;
+  text << in.rdbuf();
+  std::string out;
+  std::string token;
+  auto flush = [&] {
+    const bool hex = token.size() == 2 && std::isxdigit(static_cast<unsigned char>(token[0])) &&
+                     std::isxdigit(static_cast<unsigned char>(token[1])) &&
+                     std::toupper(token[0]) == token[0] && std::toupper(token[1]) == token[1];
+    if (hex) out += (out.empty() ? "" : " ") + token;
+    token.clear();
+  };
+  for (char ch : text.str()) {
+    if (std::isspace(static_cast<unsigned char>(ch)) || ch == '|' || ch == '`') {
+      flush();
+    } else {
+      token += ch;
+    }
+  }
+  flush();
+  return out;
+}
+
+std::string hexOf(const Bytes& bytes) {
+  static const char* digits = "0123456789ABCDEF";
+  std::string s;
+  for (std::uint8_t b : bytes) {
+    if (!s.empty()) s += ' ';
+    s += digits[b >> 4];
+    s += digits[b & 0xF];
+  }
+  return s;
+}
+
+TEST(WireGolden, EveryGoldenIsInProtocolMd) {
+  const std::string doc = documentedHex();
+  ASSERT_FALSE(doc.empty());
+  std::vector<std::pair<std::string, Bytes>> all = {
+      {"feature", kFeatureGolden}, {"status", kStatusGolden}, {"device info", kDeviceInfoGolden}};
+  for (const CommandGolden& g : commandGoldens()) all.emplace_back(g.name, g.bytes);
+  // Raw frame: the document prints its header, the first payload bytes and the CRC.
+  all.emplace_back("raw head", Bytes(kRawGolden.begin(), kRawGolden.begin() + 14));
+  all.emplace_back("raw payload start", Bytes(kRawGolden.begin() + 14, kRawGolden.begin() + 18));
+  all.emplace_back("raw crc", Bytes(kRawGolden.end() - 4, kRawGolden.end()));
+  std::array<std::uint8_t, kMaxFrameSize> buf{};
+  Result<std::size_t> n = encodeReply(buf, {6, 2000}, Reply{42, 0x05, NackReason::kNone, 0});
+  all.emplace_back("ack", Bytes(buf.begin(), buf.begin() + static_cast<std::ptrdiff_t>(*n)));
+  n = encodeReply(buf, {7, 2001}, Reply{43, 0x05, NackReason::kBadArgument, 5000});
+  all.emplace_back("nack", Bytes(buf.begin(), buf.begin() + static_cast<std::ptrdiff_t>(*n)));
+  auto can = [&](const char* name, Result<CanFrame> f) {
+    ASSERT_TRUE(f.isOk());
+    all.emplace_back(name, Bytes(f->data.begin(), f->data.end()));
+  };
+  Command thr = cmd(Opcode::kSetThreshold);
+  thr.threshold = 40;
+  Command up = cmd(Opcode::kUploadCalibration);
+  up.chunk.first_index = 200;
+  up.chunk.count = 1;
+  up.chunk.entries[0] = {4200, -7};
+  CanHealth h{3, 13, 44, 2, true, StreamMode::kFeaturesAndRaw, true, 5};
+  can("can feature", encodeCanFeatures(3, 0x01020304, goldenFeatures()));
+  can("can time sync", encodeCanTimeSync(3, {0x0A0B0C0D, 0x020304}));
+  can("can set threshold", encodeCanCommand(3, 9, thr));
+  can("can upload", encodeCanCommand(3, 10, up));
+  can("can nack", encodeCanReply(3, Reply{9, 0x05, NackReason::kBadArgument, 5000}));
+  can("can ack", encodeCanReply(3, Reply{11, 0x0A, NackReason::kNone, canVersionDetail(1, 0, 1, 2)}));
+  can("can health", encodeCanHealth(3, h));
+  for (const auto& [name, bytes] : all) {
+    EXPECT_NE(doc.find(hexOf(bytes)), std::string::npos)
+        << name << " not in docs/protocol.md: " << hexOf(bytes);
+  }
 }
 
 }  // namespace

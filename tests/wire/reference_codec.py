@@ -82,6 +82,11 @@ VECTORS["cmd_set_threshold"] = frame(0x40, 4, 30, bytes([0x05]) + struct.pack("<
 VECTORS["cmd_enter_bootloader"] = frame(0x40, 5, 40, bytes([0x0C]) + b"DFU!")
 VECTORS["cmd_upload_calibration"] = frame(
     0x40, 6, 50, bytes([0x09, 64, 2]) + struct.pack("<HhHh", 4096, -12, 5000, 300))
+# Commands without arguments: sequence 7.., timestamp 1000 µs · sequence.
+for _seq, (_name, _op) in enumerate([("stop", 0x02), ("tare", 0x06), ("load_calibration", 0x07),
+                                     ("store_calibration", 0x08), ("get_device_info", 0x0A),
+                                     ("reset_statistics", 0x0B), ("get_status", 0x0D)], start=7):
+    VECTORS["cmd_" + _name] = frame(0x40, _seq, 1000 * _seq, bytes([_op]))
 # CAN, node 3.
 # feature: p 123456 -> 7716 (0x1E24), cop (-12345, 2500) µm -> -2469 (0x365B), 500 (0x01F4),
 # flags 0x0B, regions 2, sequence 0x01020304 -> 4.
@@ -95,6 +100,8 @@ VECTORS["can_cmd_set_threshold"] = can(3, 2, bytes([0x05, 9]) + struct.pack("<H"
 VECTORS["can_cmd_upload_calibration"] = can(3, 2, bytes([0x09, 10, 200]) + struct.pack("<Hh", 4200, -7))
 # reply: NACK bad argument for set threshold seq 9, detail 5000
 VECTORS["can_reply_nack"] = can(3, 3, bytes([0x05, 9, 3]) + struct.pack("<I", 5000))
+# reply: ACK of get device info, sequence 11, detail = protocol 1, firmware 0.1.2
+VECTORS["can_reply_ack_device_info"] = can(3, 3, bytes([0x0A, 11, 0]) + struct.pack("<I", 0x01000102))
 # health: overruns 3, dropped 13, load 44 %, 2 faulty taxels, running, mode 1, calibrated, seq 5
 VECTORS["can_health"] = can(3, 4, struct.pack("<HHBB", 3, 13, 44, 2) + bytes([1 | (1 << 1) | 8 | (5 << 4)]))
 

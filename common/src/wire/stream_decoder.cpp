@@ -89,22 +89,20 @@ std::optional<FrameView> StreamDecoder::nextBuffered() {
       }
       need = kFrameOverhead + payload_len;
     }
+    const std::uint8_t* fresh = nullptr;  // the bytes just appended, read from the input
+    const std::size_t fresh_start = buffer_len_;
     if (buffer_len_ < need) {
       const std::size_t take = need - buffer_len_ < input_len_ ? need - buffer_len_ : input_len_;
       if (take == 0) return std::nullopt;  // wait for more input
       std::memcpy(buffer_.data() + buffer_len_, input_, take);
+      fresh = input_;
       buffer_len_ += take;
       input_ += take;
       input_len_ -= take;
     }
     // Incremental CRC over what is buffered of header + payload (the header is always covered).
     const std::size_t covered_end = buffer_len_ >= kHeaderSize ? kHeaderSize + payload_len : buffer_len_;
-    const std::size_t crc_end = buffer_len_ < covered_end ? buffer_len_ : covered_end;
-    if (crc_len_ == 0) crc_state_ = kCrc32cInit;
-    if (crc_end > crc_len_) {
-      crc_state_ = crc32cUpdate(crc_state_, buffer_.data() + crc_len_, crc_end - crc_len_);
-      crc_len_ = crc_end;
-    }
+    foldCrc(buffer_len_ < covered_end ? buffer_len_ : covered_end, fresh, fresh_start);
     if (buffer_len_ < need || need == kHeaderSize) continue;  // header just completed, or more to come
     if (crc32cFinal(crc_state_) == getU32(buffer_.data() + kHeaderSize + payload_len)) {
       ++stats_.frames;
@@ -117,11 +115,30 @@ std::optional<FrameView> StreamDecoder::nextBuffered() {
   return std::nullopt;
 }
 
-// Moves the rest of the input (which starts with a candidate shorter than a frame) into buffer_.
-void StreamDecoder::bufferTail() {
+// Folds buffer_[crc_len_, end) into the running CRC. buffer_[fresh_start, ...) was just copied from
+// `fresh`: those bytes are read from there, not from the copy, which avoids store-to-load
+// forwarding stalls on the freshly written buffer.
+void StreamDecoder::foldCrc(std::size_t end, const std::uint8_t* fresh, std::size_t fresh_start) {
+  if (crc_len_ == 0) crc_state_ = kCrc32cInit;
+  if (fresh == nullptr) fresh_start = buffer_len_;
+  if (crc_len_ < fresh_start && crc_len_ < end) {
+    const std::size_t stop = end < fresh_start ? end : fresh_start;
+    crc_state_ = crc32cUpdate(crc_state_, buffer_.data() + crc_len_, stop - crc_len_);
+    crc_len_ = stop;
+  }
+  if (end > crc_len_) {
+    crc_state_ = crc32cUpdate(crc_state_, fresh + (crc_len_ - fresh_start), end - crc_len_);
+    crc_len_ = end;
+  }
+}
+
+// Moves the rest of the input (which starts with a candidate shorter than a frame) into buffer_;
+// `covered_end` is the end of the CRC-covered bytes if the header is complete, else ≥ input_len_.
+void StreamDecoder::bufferTail(std::size_t covered_end) {
   std::memcpy(buffer_.data(), input_, input_len_);
   buffer_len_ = input_len_;
-  crc_len_ = 0;
+  crc_len_ = input_len_ < covered_end ? input_len_ : covered_end;
+  crc_state_ = crc32cUpdate(kCrc32cInit, input_, crc_len_);
   input_ += input_len_;
   input_len_ = 0;
 }
@@ -148,7 +165,7 @@ std::optional<FrameView> StreamDecoder::next() {
       continue;
     }
     if (input_len_ < 2) {
-      bufferTail();
+      bufferTail(input_len_);
       break;
     }
     if (input_[1] != kSync1) {
@@ -158,7 +175,7 @@ std::optional<FrameView> StreamDecoder::next() {
       continue;
     }
     if (input_len_ < kHeaderSize) {
-      bufferTail();
+      bufferTail(input_len_);
       break;
     }
     const std::size_t payload_len = getU16(input_ + kOffLength);
@@ -171,7 +188,7 @@ std::optional<FrameView> StreamDecoder::next() {
     }
     const std::size_t size = kFrameOverhead + payload_len;
     if (input_len_ < size) {
-      bufferTail();
+      bufferTail(kHeaderSize + payload_len);
       break;
     }
     if (crcMatches(input_, payload_len)) {

@@ -85,7 +85,8 @@ class StreamDecoder {
   void dropBufferedCandidate();
   void removeBuffered(std::size_t n);
   void noteCrcError(const std::uint8_t* frame, std::size_t size);
-  void bufferTail();
+  void bufferTail(std::size_t covered_end);
+  void foldCrc(std::size_t end, const std::uint8_t* fresh, std::size_t fresh_start);
 
   const std::uint8_t* input_ = nullptr;
   std::size_t input_len_ = 0;
