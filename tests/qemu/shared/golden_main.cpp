@@ -7,9 +7,13 @@
 int main() {
   using namespace selftouch;
   golden::Line line;
-  for (int i = 0; i < golden::kFrameCount; ++i) {
+  for (int i = 0; i < golden::kFrameCount + golden::kStressFrameCount; ++i) {
     geometry::TaxelFrame frame{};
-    golden::makeFrame(golden::kSeed, i, frame);
+    if (i < golden::kFrameCount) {
+      golden::makeFrame(golden::kSeed, i, frame);
+    } else {
+      golden::makeStressFrame(i - golden::kFrameCount, frame);
+    }
     const features::KernelConfig config{golden::kThreshold};
     line.clear();
     golden::formatFrame(line, i, features::computeFeatures(frame, config));

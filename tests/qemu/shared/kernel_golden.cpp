@@ -97,6 +97,33 @@ void makeFrame(std::uint32_t seed, int index, geometry::TaxelFrame& out) {
   }
 }
 
+void makeStressFrame(int index, geometry::TaxelFrame& out) {
+  Rng rng{0x2545f491u + static_cast<std::uint32_t>(index)};
+  for (int r = 0; r < geometry::kRows; ++r) {
+    for (int c = 0; c < geometry::kCols; ++c) {
+      std::uint32_t v = 0;
+      switch (index) {
+        case 0:
+          v = geometry::kAdcMax;
+          break;
+        case 1:
+          v = ((r + c) % 2 != 0) ? 1000 + static_cast<std::uint32_t>(r * 16 + c) : 0;
+          break;
+        case 2:
+          v = (r % 2 == 0 && c % 2 == 0) ? 500 + static_cast<std::uint32_t>(r * 16 + c) : 0;
+          break;
+        case 3:
+          v = (c % 2 == 0 || r == geometry::kRows - 1) ? 800 : 0;
+          break;
+        default:
+          v = rng.below(2) != 0 ? 41 + rng.below(3000) : rng.below(41);
+          break;
+      }
+      out[static_cast<std::size_t>(r * geometry::kCols + c)] = static_cast<std::uint16_t>(v);
+    }
+  }
+}
+
 void Line::put(char c) {
   if (size_ + 1 < sizeof(buffer_)) {
     buffer_[size_++] = c;

@@ -26,6 +26,12 @@ inline constexpr std::uint16_t kThreshold = 40;
 /// contacts, edge contacts, saturated presses, salt noise, large area presses (by index % 8).
 void makeFrame(std::uint32_t seed, int index, geometry::TaxelFrame& out);
 
+/// Adversarial frames for the worst case (reported separately by the bench image): full saturated
+/// frame, checkerboard (128 runs, one region), 64 isolated taxels, a comb that merges late, dense
+/// random noise. Printed after the regular frames with indices kFrameCount + i.
+inline constexpr int kStressFrameCount = 5;
+void makeStressFrame(int index, geometry::TaxelFrame& out);
+
 /// A fixed-capacity text line (no heap). Appending past the capacity truncates.
 class Line {
  public:

@@ -20,7 +20,9 @@
 //    row 0 or 15 or column 0 or 15, kFlagSaturated when its peak is 4095, kFlagMultiple when there
 //    is more than one region. With no region every field is 0.
 //
-// Real-time safe: O(256), no recursion, ≈ 2.5 KiB of stack, callable from the firmware main loop.
+// Real-time safe: O(256), no recursion, no heap, ≈ 3 KiB of stack, callable from the firmware main
+// loop. Cost on the Cortex-M4 (tools/fw-bench, QEMU -icount): ≈ 3 100 instructions per realistic
+// frame on average, ≈ 6 600 at most; ≈ 19 500 for an adversarial checkerboard (128 runs).
 #pragma once
 
 #include <cstdint>

@@ -27,17 +27,27 @@ int main() {
   const features::KernelConfig config{golden::kThreshold};
   board::bench::Measure kernel("kernel");
   board::bench::Measure float_reference("float_reference");
+  board::bench::Measure stress("stress");  // adversarial frames: the worst case, reported apart
   golden::Line line;
-  for (int i = 0; i < golden::kFrameCount; ++i) {
+  for (int i = 0; i < golden::kFrameCount + golden::kStressFrameCount; ++i) {
+    const bool is_stress = i >= golden::kFrameCount;
     geometry::TaxelFrame frame;
-    golden::makeFrame(golden::kSeed, i, frame);
+    if (is_stress) {
+      golden::makeStressFrame(i - golden::kFrameCount, frame);
+    } else {
+      golden::makeFrame(golden::kSeed, i, frame);
+    }
     const std::uint32_t t0 = systick::now();
     const features::ContactFeatures fixed = features::computeFeatures(frame, config);
     const std::uint32_t t1 = systick::now();
     const features::FloatFeatures ref = features::computeFeaturesFloat(frame, config);
     const std::uint32_t t2 = systick::now();
-    kernel.add(systick::elapsed(t0, t1));
-    float_reference.add(systick::elapsed(t1, t2));
+    if (is_stress) {
+      stress.add(systick::elapsed(t0, t1));
+    } else {
+      kernel.add(systick::elapsed(t0, t1));
+      float_reference.add(systick::elapsed(t1, t2));
+    }
     line.clear();
     golden::formatFrame(line, i, fixed);
     board::semihosting::write0(line.c_str());
@@ -56,6 +66,7 @@ int main() {
   }
   kernel.report();
   float_reference.report();
+  stress.report();
   board::bench::metric("cpu_hz", board::clock::kSysclkHz);
   board::semihosting::write0("done=1\n");
   return 0;
