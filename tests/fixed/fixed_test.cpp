@@ -182,6 +182,7 @@ void dense32() {
 TEST(Fixed, Q15_16Dense) { dense32<Q15_16>(); }
 TEST(Fixed, Q1_30Dense) { dense32<Q1_30>(); }
 TEST(Fixed, Q31_0Dense) { dense32<Fixed<31, 0>>(); }
+TEST(Fixed, Q0_31Dense) { dense32<Fixed<0, 31>>(); }
 
 TEST(Fixed, FromDoubleSaturatesAndHandlesNaN) {
   EXPECT_EQ(Q7_8::fromDouble(1e9), Q7_8::max());

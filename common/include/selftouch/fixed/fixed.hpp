@@ -154,19 +154,26 @@ class Fixed {
     }
   }
   /// Quotient rounded to nearest (ties towards +∞), saturating; b == 0 saturates by sign of a.
+  /// Exact for every format (magnitudes in uint64: |a·2^n| ≤ 2^62 + ..., no 128-bit arithmetic,
+  /// which arm-none-eabi does not have).
   friend constexpr Fixed operator/(Fixed a, Fixed b) {
     if (b.raw_ == 0) return a.raw_ < 0 ? min() : max();
-    // q = round(a·2^n / b) with floor division: floor((2·a·2^n + b) / (2b)) for b > 0.
-    std::int64_t num = static_cast<std::int64_t>(a.raw_) * (std::int64_t{1} << kFracBits) * 2;
-    std::int64_t den = static_cast<std::int64_t>(b.raw_) * 2;
-    if (den < 0) {
-      num = -num;
-      den = -den;
+    const std::int64_t num = static_cast<std::int64_t>(a.raw_) * (std::int64_t{1} << kFracBits);
+    const std::int64_t den = b.raw_;
+    const bool negative = (num < 0) != (den < 0);
+    const std::uint64_t un = num < 0 ? 0u - static_cast<std::uint64_t>(num) : static_cast<std::uint64_t>(num);
+    const std::uint64_t ud = den < 0 ? 0u - static_cast<std::uint64_t>(den) : static_cast<std::uint64_t>(den);
+    const std::uint64_t q = un / ud;
+    const std::uint64_t r = un % ud;
+    constexpr std::uint64_t kMaxMagnitude = static_cast<std::uint64_t>(std::numeric_limits<Raw>::max());
+    if (!negative) {
+      // floor(x + 1/2) = q + (2r ≥ ud)
+      const std::uint64_t m = q + (r >= ud - r ? 1u : 0u);
+      return m > kMaxMagnitude ? max() : fromRaw(static_cast<Raw>(m));
     }
-    num += den / 2;
-    std::int64_t q = num / den;
-    if ((num % den != 0) && (num < 0)) --q;  // floor for negative numerators
-    return fromRaw(detail::saturate<Raw>(q));
+    // floor(−x + 1/2) = −(q + (2r > ud))
+    const std::uint64_t m = q + (r > ud - r ? 1u : 0u);
+    return m > kMaxMagnitude + 1u ? min() : fromRaw(static_cast<Raw>(-static_cast<std::int64_t>(m)));
   }
   constexpr Fixed& operator+=(Fixed b) { return *this = *this + b; }
   constexpr Fixed& operator-=(Fixed b) { return *this = *this - b; }
