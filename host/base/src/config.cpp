@@ -12,6 +12,17 @@ namespace selftouch::host {
 SystemError::SystemError(const std::string& what, int err)
     : Error(what + ": " + std::strerror(err)), errno_(err) {}
 
+// Out of line and built with append(): GCC 12 reports a false -Wrestrict for chained
+// `"literal" + std::string` inside inlined constructors (GCC PR 105329).
+std::string ConfigError::format(const std::string& file, int line, const std::string& key,
+                                const std::string& what) {
+  std::string msg = file;
+  if (line > 0) msg.append(":").append(std::to_string(line));
+  if (!key.empty()) msg.append(": key '").append(key).append("'");
+  msg.append(": ").append(what);
+  return msg;
+}
+
 namespace {
 
 std::string trim(const std::string& s) {

@@ -17,14 +17,13 @@ class Error : public std::runtime_error {
 class ConfigError : public Error {
  public:
   ConfigError(const std::string& file, int line, const std::string& key, const std::string& what)
-      : Error(file + (line > 0 ? ":" + std::to_string(line) : std::string()) +
-              (key.empty() ? std::string() : ": key '" + key + "'") + ": " + what),
-        file_(file), line_(line), key_(key) {}
+      : Error(format(file, line, key, what)), file_(file), line_(line), key_(key) {}
   [[nodiscard]] const std::string& file() const { return file_; }
   [[nodiscard]] int line() const { return line_; }
   [[nodiscard]] const std::string& key() const { return key_; }
 
  private:
+  static std::string format(const std::string& file, int line, const std::string& key, const std::string& what);
   std::string file_;
   int line_;
   std::string key_;
