@@ -56,20 +56,30 @@ Stream makeStream(std::size_t count, bool mixed) {
   return s;
 }
 
-// Feeds `bytes` in chunks drawn from `chunk_sizes` (cyclic) and collects every delivered frame.
+enum class Api { kCallback, kPoll };
+
+// Feeds `bytes` in chunks drawn from `chunk_sizes` (cyclic) and collects every delivered frame,
+// through decode() (callback, with its inline fast path) or feed() + next() (poll).
 std::vector<Bytes> decodeAll(StreamDecoder& dec, const Bytes& bytes,
-                             const std::vector<std::size_t>& chunk_sizes) {
+                             const std::vector<std::size_t>& chunk_sizes, Api api = Api::kCallback) {
   std::vector<Bytes> out;
+  auto collect = [&](const FrameView& f) {
+    out.emplace_back(f.bytes.begin(), f.bytes.end());
+    // Whatever the decoder delivers must carry a good CRC.
+    const std::size_t covered = f.bytes.size() - kCrcSize;
+    EXPECT_EQ(crc32c(f.bytes.first(covered)), getU32(&f.bytes[covered]));
+  };
   std::size_t pos = 0;
   std::size_t k = 0;
   while (pos < bytes.size()) {
     const std::size_t n = std::min(chunk_sizes[k++ % chunk_sizes.size()], bytes.size() - pos);
-    dec.decode(std::span<const std::uint8_t>(bytes.data() + pos, n), [&](const FrameView& f) {
-      out.emplace_back(f.bytes.begin(), f.bytes.end());
-      // Whatever the decoder delivers must carry a good CRC.
-      const std::size_t covered = f.bytes.size() - kCrcSize;
-      EXPECT_EQ(crc32c(f.bytes.first(covered)), getU32(&f.bytes[covered]));
-    });
+    const std::span<const std::uint8_t> chunk(bytes.data() + pos, n);
+    if (api == Api::kCallback) {
+      dec.decode(chunk, collect);
+    } else {
+      EXPECT_TRUE(dec.feed(chunk).isOk());
+      while (std::optional<FrameView> f = dec.next()) collect(*f);
+    }
     pos += n;
   }
   return out;
@@ -208,10 +218,16 @@ TEST(WireDecoder, CorruptionLongStream) {
   corrupted.insert(corrupted.end(), kMaxFrameSize, 0);
   ASSERT_GT(damaged, 1000u);
 
-  for (const std::vector<std::size_t>& chunks : {std::vector<std::size_t>{64}, {1}, {1, 17, 64, 513}}) {
+  std::vector<DecoderStats> stats;
+  for (const auto& [chunks, api] : {std::pair{std::vector<std::size_t>{64}, Api::kCallback},
+                                    std::pair{std::vector<std::size_t>{64}, Api::kPoll},
+                                    std::pair{std::vector<std::size_t>{1}, Api::kCallback},
+                                    std::pair{std::vector<std::size_t>{1, 17, 64, 513}, Api::kCallback},
+                                    std::pair{std::vector<std::size_t>{1, 17, 64, 513}, Api::kPoll}}) {
     StreamDecoder dec;
-    const std::vector<Bytes> got = decodeAll(dec, corrupted, chunks);
+    const std::vector<Bytes> got = decodeAll(dec, corrupted, chunks, api);
     ASSERT_EQ(got.size(), intact.size()) << "chunks " << chunks.size();
+    stats.push_back(dec.stats());
     for (std::size_t i = 0; i < got.size(); ++i) ASSERT_EQ(got[i], intact[i]) << i;
     EXPECT_GT(dec.stats().crc_errors, 0u);
     EXPECT_GT(dec.stats().skipped_bytes, 0u);
@@ -219,6 +235,8 @@ TEST(WireDecoder, CorruptionLongStream) {
     for (const Bytes& f : got) delivered += f.size();
     expectInvariant(dec, delivered);
   }
+  // Chunking and API change when frames are delivered, never what is delivered or counted.
+  for (const DecoderStats& st : stats) EXPECT_EQ(st, stats.front());
 }
 
 // Random bytes and random chunking: never crashes, never delivers a bad CRC (checked in decodeAll),
@@ -246,6 +264,9 @@ TEST(WireDecoder, FuzzRandomBytes) {
     for (auto& c : chunks) c = 1 + rng() % 600;
     StreamDecoder dec;
     const std::vector<Bytes> got = decodeAll(dec, bytes, chunks);
+    StreamDecoder poll;
+    EXPECT_EQ(decodeAll(poll, bytes, chunks, Api::kPoll), got);
+    EXPECT_EQ(poll.stats(), dec.stats());
     std::uint64_t delivered = 0;
     for (const Bytes& f : got) delivered += f.size();
     expectInvariant(dec, delivered);

@@ -28,6 +28,13 @@ inline bool crcMatches(const std::uint8_t* p, std::size_t payload_len) {
 
 }  // namespace
 
+bool StreamDecoder::frameCrcMatches(const std::uint8_t* frame, std::size_t payload_len) {
+  return crcMatches(frame, payload_len);
+}
+FrameView StreamDecoder::frameViewAt(const std::uint8_t* frame, std::size_t payload_len) {
+  return makeView(frame, payload_len);
+}
+
 Status StreamDecoder::feed(std::span<const std::uint8_t> chunk) {
   if (input_len_ != 0) return StatusCode::kFailedPrecondition;
   input_ = chunk.data();

@@ -60,13 +60,31 @@ class StreamDecoder {
   /// The next complete, CRC-checked frame, or nullopt when the fed input is exhausted.
   std::optional<FrameView> next();
 
-  /// Feeds `chunk` and calls on_frame(const FrameView&) for every frame it completes.
+  /// Feeds `chunk` and calls on_frame(const FrameView&) for every frame it completes. Same result
+  /// as feed() + next() in a loop; whole frames at the read position are validated inline.
   template <typename OnFrame>
   void decode(std::span<const std::uint8_t> chunk, OnFrame&& on_frame) {
     // Drain anything a previous feed() left, so feed() cannot fail here.
     while (auto frame = next()) on_frame(*frame);
     (void)feed(chunk);
-    while (auto frame = next()) on_frame(*frame);
+    for (;;) {
+      if (buffer_len_ == 0 && release_len_ == 0 && input_len_ >= kFrameOverhead && input_[0] == kSync0 &&
+          input_[1] == kSync1) {
+        const std::size_t payload_len = static_cast<std::size_t>(input_[4] | (input_[5] << 8));
+        if (payload_len <= kMaxPayloadSize && input_len_ >= kFrameOverhead + payload_len &&
+            frameCrcMatches(input_, payload_len)) {
+          const std::uint8_t* frame = input_;
+          input_ += kFrameOverhead + payload_len;
+          input_len_ -= kFrameOverhead + payload_len;
+          ++stats_.frames;
+          on_frame(frameViewAt(frame, payload_len));
+          continue;
+        }
+      }
+      std::optional<FrameView> frame = next();  // everything else: the general path
+      if (!frame) break;
+      on_frame(*frame);
+    }
   }
 
   /// Forgets buffered bytes and pending input (statistics are kept; resetStats() clears them).
@@ -81,6 +99,8 @@ class StreamDecoder {
   [[nodiscard]] std::size_t pendingInput() const { return input_len_; }
 
  private:
+  static bool frameCrcMatches(const std::uint8_t* frame, std::size_t payload_len);
+  static FrameView frameViewAt(const std::uint8_t* frame, std::size_t payload_len);
   std::optional<FrameView> nextBuffered();
   void dropBufferedCandidate();
   void removeBuffered(std::size_t n);
