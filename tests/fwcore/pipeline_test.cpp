@@ -120,7 +120,7 @@ TEST(CopCorrection, ZeroTableLeavesFeaturesAloneAndNoContactIsUntouched) {
 double reference(std::uint16_t raw, double baseline, const Calibration& c, int i, bool inverted) {
   const double v = inverted ? 4095 - raw : raw;
   if (v >= 4095) return 4095;
-  double d = std::max(0.0, v - std::round(baseline));
+  const double d = v - std::round(baseline);  // signed: the offset applies to it as is
   double e = std::clamp(
       std::floor(
           ((d - c.offset[static_cast<std::size_t>(i)]) * c.gain_q12[static_cast<std::size_t>(i)] + 2048) /
