@@ -4,7 +4,6 @@
 #include "selftouch/transport/can_decoder.hpp"
 
 #include <gtest/gtest.h>
-
 #include <linux/can/error.h>
 
 #include <random>
@@ -176,7 +175,8 @@ TEST(CanDecoder, DuplicatesAreDropped) {
   feed(d, frames, c);
   EXPECT_EQ(d.counters().duplicates, 1u);
   EXPECT_EQ(d.counters().lost_features, 0u);
-  for (std::size_t i = 0; i < c.features.size(); ++i) expectExact(dev, c.features[i], static_cast<std::uint32_t>(i));
+  for (std::size_t i = 0; i < c.features.size(); ++i)
+    expectExact(dev, c.features[i], static_cast<std::uint32_t>(i));
 }
 
 TEST(CanDecoder, DeviceClockWrapIsUnwrapped) {
@@ -187,7 +187,8 @@ TEST(CanDecoder, DeviceClockWrapIsUnwrapped) {
   Collector c;
   feed(d, dev.stream(0, 600, [](std::uint32_t) { return false; }), c);
   ASSERT_GT(c.features.size(), 500u);
-  for (std::size_t i = 0; i < c.features.size(); ++i) expectExact(dev, c.features[i], static_cast<std::uint32_t>(i));
+  for (std::size_t i = 0; i < c.features.size(); ++i)
+    expectExact(dev, c.features[i], static_cast<std::uint32_t>(i));
   EXPECT_GT(c.features.back().header.device_time_us, 0xFFFFFFFFull);
 }
 
@@ -200,30 +201,30 @@ TEST(CanDecoder, ForeignMalformedAndCorruptFramesAreCountedAndIgnored) {
   SocketCanFrame f = dev.feature(7);
   SocketCanFrame other_node = f;
   other_node.id = wire::canId(kNode + 1, wire::CanKind::kFeature);
-  bad.push_back(other_node);                      // foreign: another node
+  bad.push_back(other_node);  // foreign: another node
   SocketCanFrame unrelated = f;
   unrelated.id = 0x7E8;
-  bad.push_back(unrelated);                       // foreign: not in the id map
+  bad.push_back(unrelated);  // foreign: not in the id map
   SocketCanFrame ext = f;
   ext.extended = true;
-  bad.push_back(ext);                             // foreign: extended id
+  bad.push_back(ext);  // foreign: extended id
   SocketCanFrame rtr = f;
   rtr.remote = true;
-  bad.push_back(rtr);                             // foreign: remote frame
+  bad.push_back(rtr);  // foreign: remote frame
   SocketCanFrame fd = f;
   fd.fd = true;
-  bad.push_back(fd);                              // foreign: CAN FD
+  bad.push_back(fd);  // foreign: CAN FD
   SocketCanFrame short_dlc = f;
   short_dlc.len = 4;
-  bad.push_back(short_dlc);                       // malformed: DLC 4
+  bad.push_back(short_dlc);  // malformed: DLC 4
   SocketCanFrame corrupt = f;
   corrupt.data[2] ^= 0x10;
-  bad.push_back(corrupt);                         // CRC
+  bad.push_back(corrupt);  // CRC
   SocketCanFrame corrupt_sync = dev.sync(189);
   corrupt_sync.data[0] ^= 0x01;
-  bad.push_back(corrupt_sync);                    // CRC on a time sync
+  bad.push_back(corrupt_sync);  // CRC on a time sync
   SocketCanFrame command = toSocket(wire::encodeCanCommand(kNode, 1, wire::Command{}).value());
-  bad.push_back(command);                         // a command (our own echo): seen, not foreign
+  bad.push_back(command);  // a command (our own echo): seen, not foreign
   frames.insert(frames.begin() + 100, bad.begin(), bad.end());
   feed(d, frames, c);
 
@@ -232,7 +233,8 @@ TEST(CanDecoder, ForeignMalformedAndCorruptFramesAreCountedAndIgnored) {
   EXPECT_EQ(d.counters().crc_errors, 2u);
   EXPECT_EQ(d.counters().commands_seen, 1u);
   EXPECT_EQ(d.counters().lost_features, 0u);
-  for (std::size_t i = 0; i < c.features.size(); ++i) expectExact(dev, c.features[i], static_cast<std::uint32_t>(i));
+  for (std::size_t i = 0; i < c.features.size(); ++i)
+    expectExact(dev, c.features[i], static_cast<std::uint32_t>(i));
   EXPECT_EQ(c.errors.size(), 3u);  // malformed + 2 CRC reported; foreign frames are silent
 }
 
@@ -282,7 +284,8 @@ TEST(CanDecoder, HealthAndRepliesAreDecoded) {
   EXPECT_EQ(c.health[0].dropped_messages, 9u);
   EXPECT_EQ(c.health[0].load_permille, 420u);
   EXPECT_EQ(c.health[1].header.lost_before, 2u);
-  const wire::Reply reply{17, static_cast<std::uint8_t>(wire::Opcode::kSetThreshold), wire::NackReason::kNone, 0};
+  const wire::Reply reply{17, static_cast<std::uint8_t>(wire::Opcode::kSetThreshold), wire::NackReason::kNone,
+                          0};
   d.onFrame(toSocket(wire::encodeCanReply(kNode, reply).value()), 0, c);
   ASSERT_EQ(c.replies.size(), 1u);
   EXPECT_EQ(c.replies[0], reply);
@@ -294,7 +297,8 @@ TEST(CanDecoder, RandomGarbageNeverCrashesAndEveryFrameIsCountedOnce) {
   Collector c;
   for (int i = 0; i < 200000; ++i) {
     SocketCanFrame f;
-    f.id = rng() % 3 == 0 ? 0x100u + static_cast<std::uint32_t>(rng() % 0x50u) : static_cast<std::uint32_t>(rng() & 0x7FFu);
+    f.id = rng() % 3 == 0 ? 0x100u + static_cast<std::uint32_t>(rng() % 0x50u)
+                          : static_cast<std::uint32_t>(rng() & 0x7FFu);
     f.extended = rng() % 16 == 0;
     f.remote = rng() % 32 == 0;
     f.error = rng() % 64 == 0;
@@ -308,8 +312,9 @@ TEST(CanDecoder, RandomGarbageNeverCrashesAndEveryFrameIsCountedOnce) {
   EXPECT_GT(k.foreign, 0u);
   EXPECT_GT(k.crc_errors, 0u);
   // Every frame is accounted for exactly once.
-  EXPECT_EQ(k.frames, k.foreign + k.malformed + k.crc_errors + k.error_frames + k.commands_seen + k.time_syncs +
-                          k.health + k.replies + k.features + k.duplicates + d.pendingFeatures());
+  EXPECT_EQ(k.frames, k.foreign + k.malformed + k.crc_errors + k.error_frames + k.commands_seen +
+                          k.time_syncs + k.health + k.replies + k.features + k.duplicates +
+                          d.pendingFeatures());
 }
 
 }  // namespace

@@ -1,8 +1,12 @@
 // The schemes host_transport provides. The CAN transport adds its line here.
+#include "selftouch/transport/can_transport.hpp"
 #include "selftouch/transport/transport.hpp"
 
 namespace selftouch::host {
 
-void registerBuiltinTransports(TransportRegistry& registry) { (void)registry; }
+void registerBuiltinTransports(TransportRegistry& registry) {
+  (void)registry;
+  registerCanTransports(registry);  // can://, candump://
+}
 
 }  // namespace selftouch::host

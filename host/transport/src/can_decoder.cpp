@@ -27,10 +27,14 @@ std::int64_t small16(std::int64_t d) {
 
 const char* toString(CanBusState state) {
   switch (state) {
-    case CanBusState::kErrorActive: return "error-active";
-    case CanBusState::kErrorWarning: return "error-warning";
-    case CanBusState::kErrorPassive: return "error-passive";
-    case CanBusState::kBusOff: return "bus-off";
+    case CanBusState::kErrorActive:
+      return "error-active";
+    case CanBusState::kErrorWarning:
+      return "error-warning";
+    case CanBusState::kErrorPassive:
+      return "error-passive";
+    case CanBusState::kBusOff:
+      return "bus-off";
   }
   return "unknown";
 }
@@ -131,7 +135,8 @@ void CanStreamDecoder::onFrame(const SocketCanFrame& frame, std::int64_t host_ti
   ++counters_.foreign;
 }
 
-void CanStreamDecoder::onFeature(const wire::CanFeatures& f, std::int64_t host_time_ns, CanDecoderSink& sink) {
+void CanStreamDecoder::onFeature(const wire::CanFeatures& f, std::int64_t host_time_ns,
+                                 CanDecoderSink& sink) {
   std::uint32_t lost = 0;
   if (!have_feature_) {
     // Before the first frame only the low 4 bits are known; a sync seen before it tells the rest.
@@ -139,7 +144,8 @@ void CanStreamDecoder::onFeature(const wire::CanFeatures& f, std::int64_t host_t
                              : static_cast<std::int64_t>(f.sequence4);
     have_feature_ = true;
   } else {
-    const auto delta = static_cast<std::uint32_t>((f.sequence4 - static_cast<std::uint32_t>(feature_seq_)) & 15u);
+    const auto delta =
+        static_cast<std::uint32_t>((f.sequence4 - static_cast<std::uint32_t>(feature_seq_)) & 15u);
     if (delta == 0) {
       ++counters_.duplicates;
       return;
@@ -182,7 +188,8 @@ void CanStreamDecoder::onFeature(const wire::CanFeatures& f, std::int64_t host_t
 void CanStreamDecoder::onTimeSync(const wire::CanTimeSync& sync, CanDecoderSink& sink) {
   ++counters_.time_syncs;
   // Unwrap the 32-bit device clock (wraps every 71.6 min).
-  if (have_sync_time_ && sync.timestamp_us < last_sync_time32_ && last_sync_time32_ - sync.timestamp_us > 0x80000000u) {
+  if (have_sync_time_ && sync.timestamp_us < last_sync_time32_ &&
+      last_sync_time32_ - sync.timestamp_us > 0x80000000u) {
     sync_time_high_ += std::uint64_t{1} << 32;
   }
   have_sync_time_ = true;
@@ -216,8 +223,8 @@ void CanStreamDecoder::onTimeSync(const wire::CanTimeSync& sync, CanDecoderSink&
   }
 
   if (have_prev_anchor_ && sync_seq > prev_anchor_seq_ && t_us > prev_anchor_time_us_) {
-    const double period = static_cast<double>(t_us - prev_anchor_time_us_) /
-                          static_cast<double>(sync_seq - prev_anchor_seq_);
+    const double period =
+        static_cast<double>(t_us - prev_anchor_time_us_) / static_cast<double>(sync_seq - prev_anchor_seq_);
     if (period > 0.5 * nominal_period_us_ && period < 1.5 * nominal_period_us_) period_us_ = period;
   }
   prev_anchor_seq_ = sync_seq;
@@ -236,7 +243,8 @@ void CanStreamDecoder::onTimeSync(const wire::CanTimeSync& sync, CanDecoderSink&
 }
 
 std::uint64_t CanStreamDecoder::deviceTimeOf(std::int64_t sequence) const {
-  const double t = static_cast<double>(anchor_time_us_) + static_cast<double>(sequence - anchor_seq_) * period_us_;
+  const double t =
+      static_cast<double>(anchor_time_us_) + static_cast<double>(sequence - anchor_seq_) * period_us_;
   return t <= 0.0 ? 0 : static_cast<std::uint64_t>(std::llround(t));
 }
 

@@ -78,9 +78,8 @@ CanSocket::CanSocket(const std::string& iface, const CanSocketOptions& options) 
     filters.reserve(options.filters.size());
     for (const auto& f : options.filters) filters.push_back(can_filter{f.id, f.mask});
     // No filters given: the kernel default (one filter passing everything) stays.
-    if (!filters.empty() &&
-        ::setsockopt(fd_, SOL_CAN_RAW, CAN_RAW_FILTER, filters.data(),
-                     static_cast<socklen_t>(filters.size() * sizeof(can_filter))) != 0) {
+    if (!filters.empty() && ::setsockopt(fd_, SOL_CAN_RAW, CAN_RAW_FILTER, filters.data(),
+                                         static_cast<socklen_t>(filters.size() * sizeof(can_filter))) != 0) {
       failErrno("setting the receive filters failed");
     }
   }

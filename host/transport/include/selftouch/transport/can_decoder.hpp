@@ -31,22 +31,22 @@ enum class CanBusState : std::uint8_t { kErrorActive = 0, kErrorWarning = 1, kEr
 const char* toString(CanBusState state);
 
 struct CanStreamCounters {
-  std::uint64_t frames = 0;          // every frame handed to the decoder
-  std::uint64_t features = 0;        // feature samples delivered
+  std::uint64_t frames = 0;    // every frame handed to the decoder
+  std::uint64_t features = 0;  // feature samples delivered
   std::uint64_t time_syncs = 0;
   std::uint64_t health = 0;
   std::uint64_t replies = 0;
-  std::uint64_t lost_features = 0;   // from sequence gaps (incl. runs ≥ 16 found at a time sync)
-  std::uint64_t duplicates = 0;      // a feature frame with the previous one's sequence
-  std::uint64_t foreign = 0;         // not this node's stream: other ids/nodes, extended, remote, FD
-  std::uint64_t malformed = 0;       // this node's id but DLC ≠ 8, or an undecodable field
-  std::uint64_t crc_errors = 0;      // end-to-end CRC-8 failed
-  std::uint64_t commands_seen = 0;   // host→device command frames of this node (own echo, other hosts)
-  std::uint64_t error_frames = 0;    // CAN error frames
+  std::uint64_t lost_features = 0;  // from sequence gaps (incl. runs ≥ 16 found at a time sync)
+  std::uint64_t duplicates = 0;     // a feature frame with the previous one's sequence
+  std::uint64_t foreign = 0;        // not this node's stream: other ids/nodes, extended, remote, FD
+  std::uint64_t malformed = 0;      // this node's id but DLC ≠ 8, or an undecodable field
+  std::uint64_t crc_errors = 0;     // end-to-end CRC-8 failed
+  std::uint64_t commands_seen = 0;  // host→device command frames of this node (own echo, other hosts)
+  std::uint64_t error_frames = 0;   // CAN error frames
   std::uint64_t bus_off_events = 0;
   std::uint64_t error_passive_events = 0;
-  std::uint64_t untimed = 0;         // features released without any time sync (device_time_us = 0)
-  std::uint64_t resyncs = 0;         // time syncs that moved the sequence count (losses ≥ 16, restart)
+  std::uint64_t untimed = 0;  // features released without any time sync (device_time_us = 0)
+  std::uint64_t resyncs = 0;  // time syncs that moved the sequence count (losses ≥ 16, restart)
   CanBusState bus_state = CanBusState::kErrorActive;
 };
 
@@ -102,7 +102,7 @@ class CanStreamDecoder {
   bool have_feature_ = false;
   std::int64_t feature_seq_ = 0;  // the last feature frame's
   bool anchored_ = false;
-  std::int64_t anchor_seq_ = 0;   // the feature frame the last time sync refers to
+  std::int64_t anchor_seq_ = 0;  // the feature frame the last time sync refers to
   std::uint64_t anchor_time_us_ = 0;
   bool have_prev_anchor_ = false;
   std::int64_t prev_anchor_seq_ = 0;

@@ -28,18 +28,18 @@ struct CanFilter {
 };
 
 struct CanSocketOptions {
-  bool fd_frames = true;           // CAN_RAW_FD_FRAMES: also receive/send CAN FD (MTU 72 interfaces)
-  std::vector<CanFilter> filters;  // empty: receive every frame
-  bool error_frames = true;        // CAN_RAW_ERR_FILTER = CAN_ERR_MASK: controller/bus errors
-  bool receive_own = false;        // CAN_RAW_RECV_OWN_MSGS
+  bool fd_frames = true;               // CAN_RAW_FD_FRAMES: also receive/send CAN FD (MTU 72 interfaces)
+  std::vector<CanFilter> filters;      // empty: receive every frame
+  bool error_frames = true;            // CAN_RAW_ERR_FILTER = CAN_ERR_MASK: controller/bus errors
+  bool receive_own = false;            // CAN_RAW_RECV_OWN_MSGS
   int receive_buffer_bytes = 4 << 20;  // SO_RCVBUFFORCE (root) or SO_RCVBUF (capped by rmem_max)
 };
 
 /// A received frame with its times.
 struct CanReception {
   SocketCanFrame frame;
-  std::int64_t wall_time_us = 0;   // kernel receive time, CLOCK_REALTIME (SO_TIMESTAMP), candump's
-  std::int64_t host_time_ns = 0;   // the same instant on monotonicNowNs()'s clock
+  std::int64_t wall_time_us = 0;  // kernel receive time, CLOCK_REALTIME (SO_TIMESTAMP), candump's
+  std::int64_t host_time_ns = 0;  // the same instant on monotonicNowNs()'s clock
 };
 
 class CanSocket {
