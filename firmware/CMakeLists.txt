@@ -13,4 +13,8 @@ else()
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/sim/CMakeLists.txt)
     add_subdirectory(sim)
   endif()
+  # The sim HAL's SocketCAN link and selftouch-fw-sim-can (issue #8), on top of fw_sim.
+  if(TARGET selftouch::fw_sim AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/sim/socketcan/CMakeLists.txt)
+    add_subdirectory(sim/socketcan)
+  endif()
 endif()

@@ -17,3 +17,4 @@ target_include_directories(selftouch_host_transport PUBLIC ${CMAKE_CURRENT_SOURC
 target_link_libraries(selftouch_host_transport PUBLIC selftouch::host_base selftouch::common Threads::Threads
                                                 PRIVATE PkgConfig::LIBUSB)
 selftouch_project_target(selftouch_host_transport)
+selftouch_add_cli_command(SOURCES cli/can_command.cpp LIBS selftouch::host_transport)
