@@ -202,3 +202,72 @@ TEST(CandumpLog, WriterIsAtomicAndReaderSkipsBadLines) {
 
 }  // namespace
 }  // namespace selftouch::host
+
+namespace selftouch::host {
+namespace {
+
+// Independent reference: the frame as a '0'/'1' string, CRC by long division, stuffing by scanning.
+std::uint32_t referenceBits(const SocketCanFrame& f) {
+  std::string s = "0";
+  auto add = [&](std::uint32_t v, int count) {
+    for (int i = count - 1; i >= 0; --i) s += ((v >> i) & 1u) ? '1' : '0';
+  };
+  add(f.id, 11);
+  add(f.remote ? 1 : 0, 1);
+  add(0, 2);
+  add(f.len, 4);
+  if (!f.remote) {
+    for (int i = 0; i < f.len; ++i) add(f.data[static_cast<std::size_t>(i)], 8);
+  }
+  std::string rem = s + std::string(15, '0');  // polynomial division by x^15 + 0x4599
+  const std::string poly = "1100010110011001";
+  for (std::size_t i = 0; i + 15 < rem.size(); ++i) {
+    if (rem[i] == '1') {
+      for (std::size_t k = 0; k < poly.size(); ++k) rem[i + k] = rem[i + k] == poly[k] ? '0' : '1';
+    }
+  }
+  s += rem.substr(rem.size() - 15);
+  std::string out;
+  int run = 0;
+  char last = 'x';
+  for (char c : s) {
+    out += c;
+    run = c == last ? run + 1 : 1;
+    last = c;
+    if (run == 5) {
+      last = c == '0' ? '1' : '0';
+      out += last;
+      run = 1;
+    }
+  }
+  return static_cast<std::uint32_t>(out.size()) + 13;
+}
+
+TEST(CanFrameBits, MatchesAReferenceAndTheTheoreticalBounds) {
+  std::mt19937 rng(3);
+  std::uint32_t lo = 1000, hi = 0;
+  for (int i = 0; i < 4000; ++i) {
+    SocketCanFrame f;
+    f.id = static_cast<std::uint32_t>(rng() & 0x7FFu);
+    f.len = 8;
+    for (auto& b : f.data) b = static_cast<std::uint8_t>(i % 3 == 0 ? 0 : rng());
+    if (i % 7 == 0) f.remote = true;
+    const std::uint32_t bits = canFrameBits(f);
+    ASSERT_EQ(bits, referenceBits(f)) << formatCanFrame(f);
+    if (!f.remote) {
+      lo = std::min(lo, bits);
+      hi = std::max(hi, bits);
+    }
+  }
+  EXPECT_GE(lo, 111u);  // 8 data bytes, no stuff bit
+  EXPECT_LE(hi, 135u);  // the worst case
+  SocketCanFrame zeros;
+  zeros.len = 8;  // id 0, all-zero data: close to the worst case
+  EXPECT_GT(canFrameBits(zeros), 125u);
+  SocketCanFrame fd;
+  fd.fd = true;
+  EXPECT_EQ(canFrameBits(fd), 0u);
+}
+
+}  // namespace
+}  // namespace selftouch::host

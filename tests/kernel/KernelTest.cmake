@@ -4,7 +4,7 @@
 #   include(${PROJECT_SOURCE_DIR}/tests/kernel/KernelTest.cmake)
 #   selftouch_add_kernel_test(can_stream
 #     GUEST_SCRIPT ${CMAKE_CURRENT_SOURCE_DIR}/guest/stream.sh  # runs as the guest's test, from /test
-#     BINARIES selftouch selftouch-fw-sim-can               # CMake targets or absolute paths -> /usr/bin
+#     BINARIES selftouch selftouch-fw-sim-can               # CMake targets (or paths with '/') -> /usr/bin
 #     TOOLS candump cansend ip                              # host programs (PATH or absolute) -> /usr/bin
 #     MODULES vcan can-raw                                  # loaded (with dependencies) before the script
 #     FILES ${CMAKE_CURRENT_SOURCE_DIR}/data/x.log=/test/x.log  # extra files, SRC=DEST in the guest
@@ -52,10 +52,12 @@ function(selftouch_add_kernel_test name)
     list(APPEND args --compressed)
   endif()
   foreach(b ${K_BINARIES})
-    if(TARGET ${b})
-      list(APPEND args --binary $<TARGET_FILE:${b}>)
-    else()
+    # A name without '/' is a target, resolved at generate time (targets such as `selftouch` are
+    # defined after the tests/ folders); anything else is a path.
+    if(b MATCHES "/")
       list(APPEND args --binary ${b})
+    else()
+      list(APPEND args --binary $<TARGET_FILE:${b}>)
     endif()
   endforeach()
   foreach(t ${K_TOOLS})

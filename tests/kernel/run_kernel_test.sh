@@ -94,7 +94,12 @@ add_program() {
   if [[ "$applets" == *" $base "* ]]; then wrappers+="$base() { /usr/bin/$base \"\$@\"; }"$'\n'; fi
 }
 
-for b in "${binaries[@]}"; do add_program "$b"; done
+for b in "${binaries[@]}"; do
+  add_program "$b"
+  # Debug info is most of a debug build's size (and of the boot time: the kernel unpacks the
+  # initramfs); the symbol table stays, so sanitizer reports still name functions.
+  if command -v objcopy >/dev/null; then objcopy --strip-debug "$root/usr/bin/$(basename "$b")"; fi
+done
 for t in "${tools[@]}"; do
   if [[ "$t" == /* ]]; then path="$t"; else path="$(command -v "$t" || true)"; fi
   [ -n "$path" ] || need_deps "tool '$t' not found on the host"

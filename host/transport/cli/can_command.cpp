@@ -47,7 +47,7 @@ class CliSink final : public TransportSink {
   std::atomic<std::uint64_t> disconnects{0};
   std::uint64_t contact_frames = 0;
   std::uint32_t first_seq = 0;
-  std::uint32_t last_seq = 0;
+  std::atomic<std::uint32_t> last_seq{0};
 
   void onFeatures(const FeatureSample& s) override {
     if (features == 0) first_seq = s.header.sequence;
@@ -85,7 +85,7 @@ void writeSummary(JsonWriter& j, const CanTransport& t, const CliSink& sink) {
       .field("frames", s.frames)
       .field("features", sink.features.load())
       .field("first_seq", sink.first_seq)
-      .field("last_seq", sink.last_seq)
+      .field("last_seq", sink.last_seq.load())
       .field("contact_frames", sink.contact_frames)
       .field("lost", s.lost_features)
       .field("kernel_drops", c.kernel_drops)
@@ -104,7 +104,14 @@ void writeSummary(JsonWriter& j, const CanTransport& t, const CliSink& sink) {
       .field("untimed", s.untimed)
       .field("resyncs", s.resyncs)
       .field("reconnects", c.reconnects)
-      .field("replay_bad_lines", c.replay_bad_lines);
+      .field("replay_bad_lines", c.replay_bad_lines)
+      .field("bus_bits", s.bus_bits);
+  // Load these frames put on a 1 Mbit/s classic bus (stuff bits counted exactly), over the time
+  // between the first and the last frame.
+  const double span_s = static_cast<double>(s.last_host_ns - s.first_host_ns) * 1e-9;
+  j.field("bus_load_1mbit", span_s > 0 ? static_cast<double>(s.bus_bits) / (span_s * 1e6) : 0.0)
+      .field("bits_per_frame",
+             s.frames > 0 ? static_cast<double>(s.bus_bits) / static_cast<double>(s.frames) : 0.0);
 }
 
 void printHuman(const CanTransport& t, const CliSink& sink) {
@@ -115,7 +122,7 @@ void printHuman(const CanTransport& t, const CliSink& sink) {
       "%s: %llu frames, %llu features (seq %u..%u), %llu lost, %llu kernel drops, %llu syncs, %llu health, "
       "%llu replies, %llu foreign, %llu malformed, %llu CRC errors, %llu error frames (bus %s)\n",
       t.uri().c_str(), static_cast<unsigned long long>(s.frames),
-      static_cast<unsigned long long>(sink.features.load()), sink.first_seq, sink.last_seq,
+      static_cast<unsigned long long>(sink.features.load()), sink.first_seq, sink.last_seq.load(),
       static_cast<unsigned long long>(s.lost_features), static_cast<unsigned long long>(c.kernel_drops),
       static_cast<unsigned long long>(s.time_syncs), static_cast<unsigned long long>(s.health),
       static_cast<unsigned long long>(s.replies), static_cast<unsigned long long>(s.foreign),
@@ -154,8 +161,8 @@ int runStreamLike(const app::Args& args, const std::string& uri, bool record) {
   const double seconds = args.hasOption("seconds") ? parseNumber(args.option("seconds"), "--seconds") : 0.0;
   const double idle_ms =
       args.hasOption("idle-exit-ms") ? parseNumber(args.option("idle-exit-ms"), "--idle-exit-ms") : 0.0;
+  CliSink sink;  // declared first: it must outlive the transport's receive thread
   CanTransport transport(uri);
-  CliSink sink;
   if (args.hasOption("features-csv")) {
     sink.features_csv = std::make_unique<AtomicFile>(args.option("features-csv"));
     sink.features_csv->write("seq,device_time_us,pressure,cop_x_um,cop_y_um,region_count,flags\n");
@@ -218,9 +225,13 @@ int runCommand(const app::Args& args) {
   const auto timeout = std::chrono::milliseconds(static_cast<long>(
       args.hasOption("timeout-ms") ? parseNumber(args.option("timeout-ms"), "--timeout-ms") : 1000.0));
 
+  CliSink sink;  // declared first: it must outlive the transport's receive thread
   CanTransport transport(uri);
-  CliSink sink;
   transport.start(sink);
+  // If the node is streaming, wait (briefly) until its stream is decoded, so that the reply can be
+  // placed in it (last_feature_seq). Features are delivered once the first time sync (10 Hz) came.
+  for (int i = 0; i < 200 && sink.features == 0; ++i)
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
   JsonWriter j;
   j.beginObject().field("uri", uri).field("command", name).field("value", command.value);
   int rc = 0;
@@ -241,7 +252,10 @@ int runCommand(const app::Args& args) {
                  status, reply.nack_reason, static_cast<double>(reply.round_trip_ns) * 1e-6);
     j.field("reply", status)
         .field("nack_reason", static_cast<unsigned>(reply.nack_reason))
-        .field("round_trip_us", static_cast<double>(reply.round_trip_ns) * 1e-3);
+        .field("round_trip_us", static_cast<double>(reply.round_trip_ns) * 1e-3)
+        // The newest feature frame decoded when the reply came: the command took effect after it.
+        .field("features_seen", sink.features.load())
+        .field("last_feature_seq", sink.last_seq.load());
     rc = reply.ok() ? 0 : 1;
   }
   transport.stop();

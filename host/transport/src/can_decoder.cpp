@@ -54,7 +54,9 @@ void CanStreamDecoder::reset() {
 }
 
 void CanStreamDecoder::onFrame(const SocketCanFrame& frame, std::int64_t host_time_ns, CanDecoderSink& sink) {
-  ++counters_.frames;
+  if (counters_.frames++ == 0) counters_.first_host_ns = host_time_ns;
+  counters_.last_host_ns = host_time_ns;
+  counters_.bus_bits += canFrameBits(frame);
   if (frame.error) {
     onErrorFrame(frame, sink);
     return;

@@ -52,6 +52,60 @@ bool parseData(std::string_view text, std::size_t& pos, std::uint8_t max_len, So
 
 }  // namespace
 
+std::uint32_t canFrameBits(const SocketCanFrame& frame) {
+  if (frame.fd || frame.error) return 0;
+  // The stuffed part, most significant bit first: SOF … data, then the CRC-15 over it.
+  std::array<std::uint8_t, 160> bits{};
+  std::size_t n = 0;
+  auto put = [&](std::uint32_t value, int count) {
+    for (int i = count - 1; i >= 0; --i) bits[n++] = static_cast<std::uint8_t>((value >> i) & 1u);
+  };
+  const std::uint8_t dlc = frame.len8_dlc > 8 ? frame.len8_dlc : frame.len;
+  put(0, 1);  // SOF
+  if (frame.extended) {
+    put(frame.id >> 18, 11);
+    put(1, 1);  // SRR
+    put(1, 1);  // IDE
+    put(frame.id & 0x3FFFFu, 18);
+    put(frame.remote ? 1u : 0u, 1);  // RTR
+    put(0, 2);                       // r1, r0
+  } else {
+    put(frame.id & 0x7FFu, 11);
+    put(frame.remote ? 1u : 0u, 1);  // RTR
+    put(0, 1);                       // IDE
+    put(0, 1);                       // r0
+  }
+  put(dlc, 4);
+  if (!frame.remote) {
+    for (std::uint8_t i = 0; i < frame.len && i < 8; ++i) put(frame.data[i], 8);
+  }
+  std::uint32_t crc = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    const std::uint32_t next = bits[i] ^ ((crc >> 14) & 1u);
+    crc = (crc << 1) & 0x7FFFu;
+    if (next != 0) crc ^= 0x4599u;  // CAN CRC-15 polynomial
+  }
+  put(crc, 15);
+  // After five equal bits a complementary bit is inserted; stuff bits count towards the next run.
+  std::uint32_t stuffed = 0;
+  std::uint8_t last = 2;
+  int run = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    if (bits[i] == last) {
+      ++run;
+    } else {
+      last = bits[i];
+      run = 1;
+    }
+    if (run == 5) {
+      ++stuffed;
+      last = static_cast<std::uint8_t>(1u - last);
+      run = 1;
+    }
+  }
+  return static_cast<std::uint32_t>(n) + stuffed + 1 + 2 + 7 + 3;  // CRC del, ACK + del, EOF, IFS
+}
+
 std::string formatCanFrame(const SocketCanFrame& frame) {
   std::string out;
   out.reserve(16u + 2u * frame.len);

@@ -33,12 +33,13 @@ candump -L vcan0 >/tmp/capture.log &
 candump_pid=$!
 wait_rx '^ *vcan0 ' /proc/net/can/rcvlist_all
 
-selftouch can stream can://vcan0/$NODE --idle-exit-ms 2000 --seconds 120 --features-csv /tmp/recv.csv \
+selftouch can stream can://vcan0/$NODE --idle-exit-ms 4000 --seconds 280 --features-csv /tmp/recv.csv \
   --json >/tmp/recv.json 2>/tmp/recv.err &
 recv_pid=$!
 wait_rx '^ *vcan0 *103 ' /proc/net/can/rcvlist_sff
 
-selftouch-fw-sim-can --iface vcan0 --node $NODE --seconds "$SECONDS_STREAM" --sent /tmp/sent.csv --json \
+selftouch-fw-sim-can --iface vcan0 --node $NODE --seconds "$SECONDS_STREAM" ${CAN_SIM_FRAMES:+--frames "$CAN_SIM_FRAMES"} \
+  --sent /tmp/sent.csv --json \
   >/tmp/sim.json 2>/tmp/sim.err &
 sim_pid=$!
 t0=$(cut -d' ' -f1 /proc/uptime)
@@ -61,15 +62,21 @@ cansend vcan0 20000004#0040000000000000     # error frame: back to error-active
 sleep 3
 
 set +e
-selftouch can command can://vcan0/$NODE set-threshold 5000 --json >/tmp/cmd_nack.json 2>&1
-rc_nack=$?
+# Refused by the host before it is sent (threshold is 0..4095): NACK bad argument (3).
+selftouch can command can://vcan0/$NODE set-threshold 5000 --json >/tmp/cmd_arg.json 2>&1
+rc_arg=$?
+# Refused by the board: storing the calibration while scanning -> NACK busy (5).
+selftouch can command can://vcan0/$NODE store-calibration --json >/tmp/cmd_busy.json 2>&1
+rc_busy=$?
 selftouch can command can://vcan0/$NODE info --json >/tmp/cmd_info.json 2>&1
 rc_info=$?
 set -e
-cat /tmp/cmd_nack.json /tmp/cmd_info.json
-[ "$rc_nack" -eq 1 ] || fail "set-threshold 5000 should be refused (exit $rc_nack)"
-grep -q '"reply":"nack"' /tmp/cmd_nack.json || fail "no NACK for set-threshold 5000"
-[ "$(json /tmp/cmd_nack.json nack_reason)" = 3 ] || fail "NACK reason is not 3 (bad argument)"
+cat /tmp/cmd_arg.json /tmp/cmd_busy.json /tmp/cmd_info.json
+[ "$rc_arg" -eq 1 ] || fail "set-threshold 5000 should be refused (exit $rc_arg)"
+grep -q '"reply":"nack"' /tmp/cmd_arg.json || fail "no NACK for set-threshold 5000"
+[ "$(json /tmp/cmd_arg.json nack_reason)" = 3 ] || fail "NACK reason is not 3 (bad argument)"
+[ "$rc_busy" -eq 1 ] || fail "store-calibration while scanning should be refused (exit $rc_busy)"
+[ "$(json /tmp/cmd_busy.json nack_reason)" = 5 ] || fail "store-calibration: NACK reason is not 5 (busy)"
 [ "$rc_info" -eq 0 ] || fail "info failed (exit $rc_info)"
 grep -q '"firmware_version":"0\.1\.0"' /tmp/cmd_info.json || fail "unexpected firmware version"
 
@@ -106,15 +113,24 @@ done
 [ "$(json /tmp/recv.json error_frames)" = 2 ] || fail "receiver: error_frames = $(json /tmp/recv.json error_frames)"
 [ "$(json /tmp/recv.json error_passive_events)" = 1 ] || fail "receiver: no error-passive event"
 [ "$(json /tmp/recv.json bus_state)" = error-active ] || fail "receiver: bus state $(json /tmp/recv.json bus_state)"
-[ "$(json /tmp/recv.json replies)" -ge 4 ] || fail "receiver: fewer than 4 replies seen"
+# On the bus: the board's NACK of the malformed command, NACK busy, info ACK, threshold ACK.
+[ "$(json /tmp/recv.json replies)" = 4 ] || fail "receiver: $(json /tmp/recv.json replies) replies seen, want 4"
 cmp /tmp/sent.csv /tmp/recv.csv || fail "received features differ from what the board sent"
 echo "can_stream: $frames features received exactly as sent (sequence, device time, contents)"
 
-# ---- the command's effect: contact before, none after the threshold went up ----------------------
-contact=$(awk -F, 'NR > 1 && $7 % 2 == 1' /tmp/recv.csv | wc -l)
-[ "$contact" -gt 5000 ] || fail "only $contact frames with contact before the threshold change"
-late_contact=$(tail -n 3800 /tmp/recv.csv | awk -F, '$7 % 2 == 1' | wc -l)
-[ "$late_contact" = 0 ] || fail "$late_contact frames with contact in the last 2 s (threshold 4000 not effective)"
+# ---- the command's effect: contact before the ACK, none after it --------------------------------
+# `selftouch can command` reports the newest feature frame it had seen when the ACK arrived; the
+# board applies the threshold to the frames it processes after the command (a few frames of
+# queueing at most), so from ack_seq + 20 on no frame may show contact.
+ack_seq=$(json /tmp/cmd_thr.json last_feature_seq)
+[ -n "$ack_seq" ] && [ "$(json /tmp/cmd_thr.json features_seen)" -gt 0 ] || fail "no features seen by the command"
+contact=$(awk -F, -v s="$ack_seq" 'NR > 1 && $1 <= s && $7 % 2 == 1' /tmp/recv.csv | wc -l)
+[ "$contact" -gt 1000 ] || fail "only $contact frames with contact before the threshold change"
+after=$(awk -F, -v s="$ack_seq" 'NR > 1 && $1 > s + 20' /tmp/recv.csv | wc -l)
+after_contact=$(awk -F, -v s="$ack_seq" 'NR > 1 && $1 > s + 20 && $7 % 2 == 1' /tmp/recv.csv | wc -l)
+[ "$after" -gt 1900 ] || fail "only $after frames after the threshold change"
+[ "$after_contact" = 0 ] || fail "$after_contact of $after frames after the ACK show contact (threshold 4000 not effective)"
+echo "can_stream: threshold ACK at feature $ack_seq: $contact contact frames before, 0 of $after after"
 
 # ---- the independent capture replays to the same features -----------------------------------------
 lines=$(wc -l </tmp/capture.log)
@@ -125,8 +141,8 @@ cat /tmp/replay.json
 cmp /tmp/recv.csv /tmp/replay.csv || fail "the candump capture does not replay to the same features"
 [ "$(json /tmp/replay.json lost)" = 0 ] || fail "replay: lost features"
 # Without a kernel filter the replay sees every stranger: 7FF, 104, the extended and the remote
-# frame, the FD frame (5); the 3 commands of `selftouch can command`; and 2 malformed frames (the
-# DLC-2 feature and the DLC-1 command).
+# frame, the FD frame (5); the 3 commands `selftouch can command` sent (store-calibration, info,
+# set-threshold 4000); and 2 malformed frames (the DLC-2 feature and the DLC-1 command).
 [ "$(json /tmp/replay.json foreign)" = 5 ] || fail "replay: foreign = $(json /tmp/replay.json foreign), want 5"
 [ "$(json /tmp/replay.json commands_seen)" = 3 ] || fail "replay: commands_seen = $(json /tmp/replay.json commands_seen)"
 [ "$(json /tmp/replay.json malformed)" = 2 ] || fail "replay: malformed = $(json /tmp/replay.json malformed)"

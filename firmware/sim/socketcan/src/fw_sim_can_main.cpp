@@ -1,7 +1,9 @@
 // selftouch-fw-sim-can: a simulated board (the real fw::Device + the taxel frame simulator) that
 // streams on a SocketCAN interface in real time, at the scan rate (1.9 kHz by default).
 //
-//   selftouch-fw-sim-can --iface vcan0 [--node N] [--seconds S] [--period-us P] [--sent FILE] [--json]
+//   selftouch-fw-sim-can --iface vcan0 [--node N] [--seconds S] [--period-us P] [--frames F.strf]
+//                        [--sent FILE] [--json]
+//   selftouch-fw-sim-can --render F.strf --seconds S [--period-us P]
 //
 // The device clock is the ideal scan clock (frame k captured at k·P µs, as a timer-triggered scan
 // on the MCU), paced against CLOCK_MONOTONIC with absolute deadlines; a late frame is sent late,
@@ -9,6 +11,9 @@
 // and device time) as CSV, the reference the kernel tests compare the receiver's output with.
 // The probe moves on a circle (r = 15 mm, 4 s per turn) with a 1 Hz force modulation and lifts off
 // for 0.5 s every 5 s; the first 0.5 s have no contact (tare).
+// --frames loops pre-rendered raw frames (fwsim replay format, e.g. made by --render) instead of
+// rendering each frame: the firmware core still processes every frame in real time, but a slow
+// machine (QEMU without KVM, where the simulator's floating point dominates) keeps up.
 // Exit: 0 after --seconds (or SIGINT/SIGTERM), 1 on an error (message on stderr), 2 usage.
 #include <signal.h>
 #include <time.h>
@@ -22,9 +27,11 @@
 #include <memory>
 #include <numbers>
 #include <string>
+#include <vector>
 
 #include "selftouch/fw/device.hpp"
 #include "selftouch/fwsim/frame_simulator.hpp"
+#include "selftouch/fwsim/replay.hpp"
 #include "selftouch/fwsim/sim_board.hpp"
 #include "selftouch/fwsim/socketcan_link.hpp"
 #include "selftouch/host/atomic_file.hpp"
@@ -41,6 +48,8 @@ struct Options {
   double seconds = 0;  // 0 = until a signal
   unsigned period_us = 526;
   std::string sent_path;
+  std::string frames_path;
+  std::string render_path;
   bool json = false;
 };
 
@@ -48,7 +57,8 @@ int usage(const char* why) {
   std::fprintf(stderr,
                "selftouch-fw-sim-can: %s\n"
                "usage: selftouch-fw-sim-can --iface IFACE [--node 0..15] [--seconds S] [--period-us P]"
-               " [--sent FILE.csv] [--json]\n",
+               " [--frames F.strf] [--sent FILE.csv] [--json]\n"
+               "       selftouch-fw-sim-can --render F.strf --seconds S [--period-us P]\n",
                why);
   return 2;
 }
@@ -100,13 +110,44 @@ int main(int argc, char** argv) {
         return usage("--period-us must be 100..100000");
     } else if (a == "--sent") {
       o.sent_path = v;
+    } else if (a == "--frames") {
+      o.frames_path = v;
+    } else if (a == "--render") {
+      o.render_path = v;
     } else {
       return usage(("unknown option " + a).c_str());
     }
   }
-  if (o.iface.empty()) return usage("--iface is required");
-
   try {
+    if (!o.render_path.empty()) {
+      if (!(o.seconds > 0)) return usage("--render needs --seconds");
+      fwsim::FrameSimulator sensor;
+      fwsim::ReplayWriter writer(o.render_path, o.period_us);
+      geometry::TaxelFrame raw{};
+      const auto n = static_cast<std::uint64_t>(std::llround(o.seconds * 1e6 / o.period_us));
+      for (std::uint64_t k = 0; k < n; ++k) {
+        const std::uint64_t t_us = k * o.period_us;
+        fwsim::Probe probe;
+        const bool contact = probeAt(static_cast<double>(t_us) * 1e-6, probe);
+        sensor.render(contact ? std::span<const fwsim::Probe>(&probe, 1) : std::span<const fwsim::Probe>(),
+                      static_cast<double>(t_us) * 1e-6, raw);
+        writer.write(raw, t_us);
+      }
+      writer.close();
+      std::fprintf(stderr, "selftouch-fw-sim-can: rendered %llu frames into %s\n",
+                   static_cast<unsigned long long>(n), o.render_path.c_str());
+      return 0;
+    }
+    if (o.iface.empty()) return usage("--iface is required");
+    std::vector<geometry::TaxelFrame> recorded;
+    if (!o.frames_path.empty()) {
+      fwsim::ReplayReader reader(o.frames_path);
+      geometry::TaxelFrame f{};
+      std::uint64_t ts = 0;
+      while (reader.next(f, ts)) recorded.push_back(f);
+      if (recorded.empty()) throw std::runtime_error(o.frames_path + ": no frames");
+    }
+
     const auto node = static_cast<std::uint8_t>(o.node);
     fwsim::SocketCanLink can(o.iface, wire::canId(node, wire::CanKind::kCommand));
     fwsim::SimBoard sim;  // clock, scan driver, USB (disconnected: CAN only), settings, watchdog
@@ -152,10 +193,14 @@ int main(int argc, char** argv) {
       if (late > period_ns) ++late_frames;
 
       const std::uint64_t t_us = frames * o.period_us;
-      fwsim::Probe probe;
-      const bool contact = probeAt(static_cast<double>(t_us) * 1e-6, probe);
-      sensor.render(contact ? std::span<const fwsim::Probe>(&probe, 1) : std::span<const fwsim::Probe>(),
-                    static_cast<double>(t_us) * 1e-6, raw);
+      if (recorded.empty()) {
+        fwsim::Probe probe;
+        const bool contact = probeAt(static_cast<double>(t_us) * 1e-6, probe);
+        sensor.render(contact ? std::span<const fwsim::Probe>(&probe, 1) : std::span<const fwsim::Probe>(),
+                      static_cast<double>(t_us) * 1e-6, raw);
+      } else {
+        raw = recorded[frames % recorded.size()];
+      }
       sim.clock.set(t_us);
       (void)sim.scan.deliver(raw, t_us);
       sim.clock.set(t_us + o.period_us);  // the frame is complete at the end of its period

@@ -31,7 +31,10 @@ enum class CanBusState : std::uint8_t { kErrorActive = 0, kErrorWarning = 1, kEr
 const char* toString(CanBusState state);
 
 struct CanStreamCounters {
-  std::uint64_t frames = 0;    // every frame handed to the decoder
+  std::uint64_t frames = 0;        // every frame handed to the decoder
+  std::uint64_t bus_bits = 0;      // their bits on a classic bus incl. stuffing (canFrameBits)
+  std::int64_t first_host_ns = 0;  // receive times of the first and the last frame
+  std::int64_t last_host_ns = 0;
   std::uint64_t features = 0;  // feature samples delivered
   std::uint64_t time_syncs = 0;
   std::uint64_t health = 0;

@@ -47,6 +47,11 @@ struct CandumpRecord {
   bool operator==(const CandumpRecord&) const = default;
 };
 
+/// Bits a classic frame occupies on the bus, exactly: SOF, arbitration, control, data and CRC-15
+/// with their stuff bits, then CRC delimiter, ACK slot and delimiter, EOF (7) and intermission (3).
+/// 111 + stuff bits for a standard 8-byte data frame (at most 135). 0 for CAN FD and error frames.
+std::uint32_t canFrameBits(const SocketCanFrame& frame);
+
 /// "123#DEADBEEF" etc. (the FRAME field alone).
 std::string formatCanFrame(const SocketCanFrame& frame);
 /// The whole log line without the newline: "(1797122200.611852) vcan0 123#DEADBEEF".
