@@ -23,7 +23,6 @@ include_guard(GLOBAL)
 
 set(SELFTOUCH_KERNEL_CACHE "${PROJECT_SOURCE_DIR}/.cache/kernel" CACHE PATH
     "Where tools/deps.d/kernel.sh keeps Debian's kernel for the kernel-in-the-loop tests")
-set(_SELFTOUCH_KERNEL_RUNNER "${CMAKE_CURRENT_LIST_DIR}/run_kernel_test.sh")
 
 function(selftouch_add_kernel_test name)
   cmake_parse_arguments(K "COMPRESSED" "GUEST_SCRIPT;TIMEOUT;MEMORY;EXPECT_STATUS"
@@ -73,7 +72,9 @@ function(selftouch_add_kernel_test name)
     list(APPEND args --env ${e})
   endforeach()
 
-  add_test(NAME ${name} COMMAND bash ${_SELFTOUCH_KERNEL_RUNNER} ${args})
+  # (CMAKE_CURRENT_FUNCTION_LIST_DIR: a variable set at include time would be visible only in the
+  # directory that included this file first.)
+  add_test(NAME ${name} COMMAND bash ${CMAKE_CURRENT_FUNCTION_LIST_DIR}/run_kernel_test.sh ${args})
   # QEMU's own timeout is enforced by the runner; CTest's is a backstop (initramfs build + margin).
   math(EXPR ctest_timeout "${K_TIMEOUT} + 30")
   set_tests_properties(${name} PROPERTIES LABELS "kernel;${K_LABELS}" TIMEOUT ${ctest_timeout}
