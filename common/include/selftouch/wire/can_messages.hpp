@@ -43,6 +43,8 @@ struct CanFrame {
   constexpr bool operator==(const CanFrame&) const = default;
 };
 
+static_assert(sizeof(CanFrame{}.data) == kCanDlc);
+
 struct CanAddress {
   std::uint8_t node = 0;
   CanKind kind = CanKind::kFeature;

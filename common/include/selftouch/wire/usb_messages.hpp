@@ -114,6 +114,9 @@ inline constexpr std::size_t kStatusFrameSize = kFrameOverhead + kStatusPayloadS
 inline constexpr std::size_t kDeviceInfoFrameSize = kFrameOverhead + kDeviceInfoPayloadSize;  // 66
 inline constexpr std::size_t kReplyFrameSize = kFrameOverhead + kReplyPayloadSize;            // 30
 static_assert(kRawPayloadSize <= kMaxPayloadSize);
+static_assert(kHeaderSize == 14 && kFrameOverhead == 18 && kMaxFrameSize == 530);
+static_assert(kFeatureFrameSize == 36 && kRawFrameSize == 406 && kStatusFrameSize == 108);
+static_assert(kDeviceInfoFrameSize == 66 && kReplyFrameSize == 30 && kFaultMapBytes == 32);
 
 /// Payload length of a command with this opcode (USB). For kUploadCalibration: with `chunk_count`
 /// entries. 0 for unknown opcodes.
