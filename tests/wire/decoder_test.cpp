@@ -1,6 +1,7 @@
 // StreamDecoder: chunking, resynchronisation, corruption over long streams, fuzzing.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <array>
 #include <cstdint>
 #include <random>
@@ -198,6 +199,8 @@ TEST(WireDecoder, CorruptionLongStream) {
       const std::size_t at = rng() % (frame.size() - n);
       frame.erase(frame.begin() + static_cast<std::ptrdiff_t>(at),
                   frame.begin() + static_cast<std::ptrdiff_t>(at + n));
+    } else if (roll < 15) {  // truncate: the next frame follows a partial one
+      frame.resize(rng() % frame.size());
     } else if (roll < 16) {  // garbage between frames, sometimes with a false sync in it
       Bytes junk(1 + rng() % 40);
       for (auto& b : junk) b = static_cast<std::uint8_t>(rng());
@@ -207,11 +210,14 @@ TEST(WireDecoder, CorruptionLongStream) {
       }
       corrupted.insert(corrupted.end(), junk.begin(), junk.end());
     }
-    // Two flips may cancel: "touched" means the bytes differ from the original frame.
-    const bool touched = frame != Bytes(s.bytes.begin() + static_cast<std::ptrdiff_t>(off),
-                                        s.bytes.begin() + static_cast<std::ptrdiff_t>(off + size));
-    damaged += touched ? 1 : 0;
-    if (!touched) intact.push_back(frame);
+    // "Intact": the original frame still appears contiguously (two flips may cancel; inserted bytes
+    // may rebuild the sync in front of the untouched rest). Every intact frame must be delivered.
+    const Bytes original(s.bytes.begin() + static_cast<std::ptrdiff_t>(off),
+                         s.bytes.begin() + static_cast<std::ptrdiff_t>(off + size));
+    const bool is_intact =
+        std::search(frame.begin(), frame.end(), original.begin(), original.end()) != frame.end();
+    damaged += is_intact ? 0 : 1;
+    if (is_intact) intact.push_back(original);
     corrupted.insert(corrupted.end(), frame.begin(), frame.end());
   }
   // A trailing maximal frame's worth of zeros completes any false candidate still waiting.
