@@ -1,4 +1,5 @@
 // The schemes host_transport provides. The CAN transport adds its line here.
+#include "selftouch/transport/can_transport.hpp"
 #include "selftouch/transport/transport.hpp"
 #include "selftouch/transport/usb_transport.hpp"
 
@@ -7,6 +8,7 @@ namespace selftouch::host {
 void registerBuiltinTransports(TransportRegistry& registry) {
   registry.add("usb", "VID:PID[/SERIAL]  a selftouch sensor over USB (libusb), default usb://1209:0007",
                &makeUsbTransport);
+  registerCanTransports(registry);  // can://, candump:// (docs/can.md)
 }
 
 }  // namespace selftouch::host
