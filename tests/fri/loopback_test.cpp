@@ -168,7 +168,9 @@ void runSession(double period_s, double duration_s) {
         static_cast<unsigned long long>(stalls));
   }
   // The arm followed the commanded motion (moved, and tracks the command within the impedance lag).
-  if (strict || stalls == 0) EXPECT_GT(moved, 0.03);  // amplitude 0.2 rad/s / (2π·0.5 Hz) ≈ 0.064 rad
+  if (strict || stalls == 0) {
+    EXPECT_GT(moved, 0.03);
+  }  // amplitude 0.2 rad/s / (2π·0.5 Hz) ≈ 0.064 rad
   EXPECT_LT((k1.q_rad - k1.q_cmd_rad).cwiseAbs().maxCoeff(), 0.03);
   EXPECT_GT(moved, 0.005);
   std::printf("period %.0f ms: %llu cycles, late (client/KRC) %llu/%llu, latency mean %.1f us max %.1f us\n",
