@@ -19,6 +19,12 @@ target_compile_options(selftouch_warnings INTERFACE
   -Wall -Wextra -Wpedantic -Wshadow -Wconversion -Wsign-conversion -Wnon-virtual-dtor
   -Wold-style-cast -Wcast-align -Wnull-dereference -Wdouble-promotion -Wformat=2
   -Wimplicit-fallthrough -Wmisleading-indentation)
+# GCC 12 reports false -Wrestrict (and -Wstringop-overflow) positives inside libstdc++'s inlined
+# std::string concatenation at -O2/-O3 (GCC PR 105329, PR 105651): not our code, and they would
+# fail -Werror builds. The warnings stay on for other compilers.
+if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_LESS 13)
+  target_compile_options(selftouch_warnings INTERFACE -Wno-restrict)
+endif()
 if(SELFTOUCH_WERROR)
   target_compile_options(selftouch_warnings INTERFACE -Werror)
 endif()
