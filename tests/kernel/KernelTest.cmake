@@ -4,7 +4,7 @@
 #   include(${PROJECT_SOURCE_DIR}/tests/kernel/KernelTest.cmake)
 #   selftouch_add_kernel_test(can_stream
 #     GUEST_SCRIPT ${CMAKE_CURRENT_SOURCE_DIR}/guest/stream.sh  # runs as the guest's test, from /test
-#     BINARIES selftouch selftouch-fw-sim-can               # CMake targets or absolute paths -> /usr/bin
+#     BINARIES selftouch selftouch-fw-sim-can               # CMake targets (or paths with '/') -> /usr/bin
 #     TOOLS candump cansend ip                              # host programs (PATH or absolute) -> /usr/bin
 #     MODULES vcan can-raw                                  # loaded (with dependencies) before the script
 #     FILES ${CMAKE_CURRENT_SOURCE_DIR}/data/x.log=/test/x.log  # extra files, SRC=DEST in the guest
@@ -23,7 +23,6 @@ include_guard(GLOBAL)
 
 set(SELFTOUCH_KERNEL_CACHE "${PROJECT_SOURCE_DIR}/.cache/kernel" CACHE PATH
     "Where tools/deps.d/kernel.sh keeps Debian's kernel for the kernel-in-the-loop tests")
-set(_SELFTOUCH_KERNEL_RUNNER "${CMAKE_CURRENT_LIST_DIR}/run_kernel_test.sh")
 
 function(selftouch_add_kernel_test name)
   cmake_parse_arguments(K "COMPRESSED" "GUEST_SCRIPT;TIMEOUT;MEMORY;EXPECT_STATUS"
@@ -52,10 +51,12 @@ function(selftouch_add_kernel_test name)
     list(APPEND args --compressed)
   endif()
   foreach(b ${K_BINARIES})
-    if(TARGET ${b})
-      list(APPEND args --binary $<TARGET_FILE:${b}>)
-    else()
+    # A name without '/' is a target, resolved at generate time (targets such as `selftouch` are
+    # defined after the tests/ folders); anything else is a path.
+    if(b MATCHES "/")
       list(APPEND args --binary ${b})
+    else()
+      list(APPEND args --binary $<TARGET_FILE:${b}>)
     endif()
   endforeach()
   foreach(t ${K_TOOLS})
@@ -71,7 +72,9 @@ function(selftouch_add_kernel_test name)
     list(APPEND args --env ${e})
   endforeach()
 
-  add_test(NAME ${name} COMMAND bash ${_SELFTOUCH_KERNEL_RUNNER} ${args})
+  # (CMAKE_CURRENT_FUNCTION_LIST_DIR: a variable set at include time would be visible only in the
+  # directory that included this file first.)
+  add_test(NAME ${name} COMMAND bash ${CMAKE_CURRENT_FUNCTION_LIST_DIR}/run_kernel_test.sh ${args})
   # QEMU's own timeout is enforced by the runner; CTest's is a backstop (initramfs build + margin).
   math(EXPR ctest_timeout "${K_TIMEOUT} + 30")
   set_tests_properties(${name} PROPERTIES LABELS "kernel;${K_LABELS}" TIMEOUT ${ctest_timeout}
