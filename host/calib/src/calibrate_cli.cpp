@@ -6,8 +6,11 @@
 #include "selftouch/calib/calibrate_command.hpp"
 
 namespace {
-int runCalibrate(int argc, char** argv) { return selftouch::calib::runCalibrateCommand(argc, argv, std::cout, std::cerr); }
+int runCalibrate(int argc, char** argv) {
+  return selftouch::calib::runCalibrateCommand(argc, argv, std::cout, std::cerr);
+}
 }  // namespace
 
-SELFTOUCH_CLI_COMMAND("calibrate", "fit the base transform X_pb_fb from contact pairs (CSV); --synthesize test data",
+SELFTOUCH_CLI_COMMAND("calibrate",
+                      "fit the base transform X_pb_fb from contact pairs (CSV); --synthesize test data",
                       runCalibrate);

@@ -69,7 +69,8 @@ std::string fmt(int digits, double v, int width = 0) {
 }
 
 std::string vec3(const Eigen::Vector3d& v, double scale, int digits) {
-  return "[" + fmt(digits, v.x() * scale) + " " + fmt(digits, v.y() * scale) + " " + fmt(digits, v.z() * scale) + "]";
+  return "[" + fmt(digits, v.x() * scale) + " " + fmt(digits, v.y() * scale) + " " +
+         fmt(digits, v.z() * scale) + "]";
 }
 
 int synthesize(const app::Args& a, const std::string& path, bool json, std::ostream& out) {
@@ -99,19 +100,21 @@ int synthesize(const app::Args& a, const std::string& path, bool json, std::ostr
     throw UsageError{e.what()};  // every synthesizer error is a bad option value
   }
   writeContactPairsCsv(path, s.set);
-  out << "wrote " << path << ": " << s.set.pairs.size() << " SYNTHETIC contact pairs (" << s.outlier_indices.size()
-      << " outliers, COP noise " << o.noise_mm << " mm, seed " << o.seed << ")\n";
+  out << "wrote " << path << ": " << s.set.pairs.size() << " SYNTHETIC contact pairs ("
+      << s.outlier_indices.size() << " outliers, COP noise " << o.noise_mm << " mm, seed " << o.seed << ")\n";
   if (json) {
     host::JsonWriter w;
     w.beginObject().field("synthesized", path).field("n_pairs", o.n_pairs);
-    w.field("n_outliers", static_cast<int>(s.outlier_indices.size())).field("seed", static_cast<std::uint64_t>(o.seed));
+    w.field("n_outliers", static_cast<int>(s.outlier_indices.size()))
+        .field("seed", static_cast<std::uint64_t>(o.seed));
     w.endObject();
     out << w.str() << "\n";
   }
   return 0;
 }
 
-int calibrateFile(const app::Args& a, const std::string& path, bool json, std::ostream& out, std::ostream& err) {
+int calibrateFile(const app::Args& a, const std::string& path, bool json, std::ostream& out,
+                  std::ostream& err) {
   CalibrationOptions opt;
   try {
     opt.fit.loss = parseRobustLoss(a.option("robust", "cauchy"));
@@ -145,9 +148,11 @@ int calibrateFile(const app::Args& a, const std::string& path, bool json, std::o
   const ContactPairSet set = readContactPairsCsv(path);  // CsvError → exit 1 (caller)
   const Eigen::Isometry3d X_nominal = nominal_override ? *nominal_override : set.meta.X_pb_fb_nominal;
   if (set.pairs.size() < 3) {
-    throw CsvError(path, 0, 0, "", "needs at least 3 contact pairs, the file has " + std::to_string(set.pairs.size()));
+    throw CsvError(path, 0, 0, "",
+                   "needs at least 3 contact pairs, the file has " + std::to_string(set.pairs.size()));
   }
-  const int min_pairs_cv = opt.folds == 0 ? 0 : 3 + (static_cast<int>(set.pairs.size()) + opt.folds - 1) / opt.folds;
+  const int min_pairs_cv =
+      opt.folds == 0 ? 0 : 3 + (static_cast<int>(set.pairs.size()) + opt.folds - 1) / opt.folds;
   if (opt.folds != 0 && static_cast<int>(set.pairs.size()) < min_pairs_cv) {
     err << "selftouch calibrate: " << set.pairs.size() << " pairs are too few for " << opt.folds
         << "-fold cross-validation; held-out evaluation skipped\n";
@@ -166,8 +171,8 @@ int calibrateFile(const app::Args& a, const std::string& path, bool json, std::o
   }
 
   // Human-readable report.
-  out << "selftouch calibrate: " << path << ": " << fit.n_pairs << " contact pairs, scenario '" << set.meta.scenario
-      << "', kinematic model '" << set.meta.kinematic_model << "'\n";
+  out << "selftouch calibrate: " << path << ": " << fit.n_pairs << " contact pairs, scenario '"
+      << set.meta.scenario << "', kinematic model '" << set.meta.kinematic_model << "'\n";
   if (set.meta.find("synthetic") != nullptr) out << "  (SYNTHETIC data set)\n";
   out << "robust loss " << toString(opt.fit.loss) << ": scale " << fmt(3, fit.robust_scale_m * 1e3) << " mm, "
       << fit.n_outliers << " outliers";
@@ -197,10 +202,11 @@ int calibrateFile(const app::Args& a, const std::string& path, bool json, std::o
   out << "contact error RMS (inliers): before " << fmt(3, rep.rms_before_m * 1e3) << " mm, after "
       << fmt(3, rep.rms_after_m * 1e3) << " mm\n";
   if (rep.heldout.folds > 0) {
-    out << "held-out (" << rep.heldout.folds << "-fold " << (opt.assignment == FoldAssignment::kInterleaved ? "interleaved" : "contiguous")
-        << "): before " << fmt(3, rep.heldout.heldout_rms_before_m * 1e3) << " mm, after "
-        << fmt(3, rep.heldout.heldout_rms_after_m * 1e3) << " mm (" << rep.heldout.n_evaluated << " evaluated, "
-        << rep.heldout.n_rejected << " rejected as outliers)\n";
+    out << "held-out (" << rep.heldout.folds << "-fold "
+        << (opt.assignment == FoldAssignment::kInterleaved ? "interleaved" : "contiguous") << "): before "
+        << fmt(3, rep.heldout.heldout_rms_before_m * 1e3) << " mm, after "
+        << fmt(3, rep.heldout.heldout_rms_after_m * 1e3) << " mm (" << rep.heldout.n_evaluated
+        << " evaluated, " << rep.heldout.n_rejected << " rejected as outliers)\n";
   }
   out << "1-sigma (frame pb): translation " << vec3(fit.sigma_translation_m, 1e3, 4) << " mm, rotation "
       << vec3(fit.sigma_rotation_rad, kDeg, 5) << " deg\n";
@@ -234,9 +240,9 @@ int calibrateFile(const app::Args& a, const std::string& path, bool json, std::o
 
 int runCalibrateCommand(int argc, char** argv, std::ostream& out, std::ostream& err) {
   const app::Args a(argc, argv, {"json", "help"},
-                    {"nominal", "robust", "folds", "folds-by", "tuning", "outlier-threshold", "synthesize", "pairs",
-                     "noise-mm", "outliers", "seed", "layout", "jitter-mm", "finger-noise-mm", "nominal-error-mm",
-                     "nominal-error-deg"});
+                    {"nominal", "robust", "folds", "folds-by", "tuning", "outlier-threshold", "synthesize",
+                     "pairs", "noise-mm", "outliers", "seed", "layout", "jitter-mm", "finger-noise-mm",
+                     "nominal-error-mm", "nominal-error-deg"});
   if (!a.error().empty()) {
     err << "selftouch calibrate: " << a.error() << "\n\n" << kUsage;
     return 2;

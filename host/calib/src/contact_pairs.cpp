@@ -12,8 +12,8 @@ namespace selftouch::calib {
 namespace {
 
 constexpr int kColumnCount = 25;
-constexpr int kColPhase = 2;      // 1-based field numbers
-constexpr int kColFirstQ = 3;     // 14 joint angles: 3..16
+constexpr int kColPhase = 2;   // 1-based field numbers
+constexpr int kColFirstQ = 3;  // 14 joint angles: 3..16
 constexpr int kColLastQ = 16;
 constexpr std::size_t kMaxLabel = 64;
 
@@ -56,7 +56,8 @@ constexpr const char* kKeyScenario = "scenario";
 constexpr const char* kKeyNominal = "X_pb_fb_nominal";
 constexpr const char* kKeyRows = "rows";
 const std::vector<std::string>& standardKeys() {
-  static const std::vector<std::string> k{kKeyFormat, kKeyUnits, kKeyFrames, kKeyModel, kKeyScenario, kKeyNominal, kKeyRows};
+  static const std::vector<std::string> k{kKeyFormat,   kKeyUnits,   kKeyFrames, kKeyModel,
+                                          kKeyScenario, kKeyNominal, kKeyRows};
   return k;
 }
 bool isStandardKey(std::string_view k) {
@@ -70,7 +71,11 @@ CsvError::CsvError(const std::string& file, int line, int column, const std::str
                    const std::string& what)
     : host::Error(file + ":" + std::to_string(line) + ":" + std::to_string(column) + ": " +
                   (column_name.empty() ? std::string() : "column '" + column_name + "': ") + what),
-      file_(file), line_(line), column_(column), column_name_(column_name), message_(what) {}
+      file_(file),
+      line_(line),
+      column_(column),
+      column_name_(column_name),
+      message_(what) {}
 
 const std::string* PairSetMetadata::find(std::string_view key) const {
   for (const auto& kv : extra) {
@@ -166,7 +171,8 @@ std::string formatContactPairsCsv(const ContactPairSet& set) {
   meta(kKeyNominal, formatTransform(m.X_pb_fb_nominal));
   meta(kKeyRows, std::to_string(set.pairs.size()));
   for (const auto& [key, value] : m.extra) {
-    if (!validKey(key) || isStandardKey(key)) throw host::Error("metadata key '" + key + "' is invalid or reserved");
+    if (!validKey(key) || isStandardKey(key))
+      throw host::Error("metadata key '" + key + "' is invalid or reserved");
     meta(key, value);
   }
   const auto& cols = pairCsvColumns();
@@ -192,8 +198,9 @@ std::string formatContactPairsCsv(const ContactPairSet& set) {
       out += ',';
       appendDouble(out, q);
     }
-    for (const double v : {p.p_s_cop_m.x(), p.p_s_cop_m.y(), p.force_N, p.p_pb_contact_m.x(), p.p_pb_contact_m.y(),
-                           p.p_pb_contact_m.z(), p.p_fb_contact_m.x(), p.p_fb_contact_m.y(), p.p_fb_contact_m.z()}) {
+    for (const double v :
+         {p.p_s_cop_m.x(), p.p_s_cop_m.y(), p.force_N, p.p_pb_contact_m.x(), p.p_pb_contact_m.y(),
+          p.p_pb_contact_m.z(), p.p_fb_contact_m.x(), p.p_fb_contact_m.y(), p.p_fb_contact_m.z()}) {
       out += ',';
       appendDouble(out, v);
     }
@@ -219,10 +226,15 @@ ContactPairSet parseContactPairsCsv(std::string_view text, const std::string& or
   long long rows_declared = -1;
   std::size_t pos = 0;
 
+  // Errors in the column header and in data fields name the (expected) column.
+  auto columnName = [&](int column) {
+    return column >= 1 && column <= kColumnCount ? cols[static_cast<std::size_t>(column - 1)] : std::string();
+  };
   auto fail = [&](int line, int column, const std::string& what) -> void {
-    const std::string name =
-        (have_header && column >= 1 && column <= kColumnCount) ? cols[static_cast<std::size_t>(column - 1)] : std::string();
-    throw CsvError(origin, line, column, name, what);
+    throw CsvError(origin, line, column, "", what);
+  };
+  auto failColumn = [&](int line, int column, const std::string& what) -> void {
+    throw CsvError(origin, line, column, columnName(column), what);
   };
   auto seenKey = [&](const std::string& key) -> int {
     for (const auto& kv : seen_keys) {
@@ -245,24 +257,31 @@ ContactPairSet parseContactPairsCsv(std::string_view text, const std::string& or
         if (line.size() == 1 || line[1] == '#') continue;
         if (line[1] != ' ') fail(line_no, 2, "a metadata line is '# key: value' (a space after '#')");
         const std::size_t colon = line.find(':');
-        if (colon == std::string_view::npos) fail(line_no, 3, "a metadata line is '# key: value' (no ':' found)");
+        if (colon == std::string_view::npos)
+          fail(line_no, 3, "a metadata line is '# key: value' (no ':' found)");
         const std::string key(line.substr(2, colon - 2));
         if (!validKey(key)) {
           fail(line_no, 3, "metadata key '" + key + "' must be [A-Za-z0-9_]+");
         }
         if (const int prev = seenKey(key); prev != 0) {
-          fail(line_no, 3, "metadata key '" + key + "' repeated (first on line " + std::to_string(prev) + ")");
+          fail(line_no, 3,
+               "metadata key '" + key + "' repeated (first on line " + std::to_string(prev) + ")");
         }
         seen_keys.emplace_back(key, line_no);
-        const int value_col = static_cast<int>(colon) + 2;  // 1-based column after ':'
+        std::size_t value_begin = colon + 1;
+        while (value_begin < line.size() && (line[value_begin] == ' ' || line[value_begin] == '\t'))
+          ++value_begin;
+        const int value_col = static_cast<int>(value_begin) + 1;  // 1-based column where the value starts
         const std::string value = trim(line.substr(colon + 1));
         if (key == kKeyFormat) {
           if (value != kPairCsvFormat) {
-            fail(line_no, value_col, "unsupported format '" + value + "' (expected '" + std::string(kPairCsvFormat) + "')");
+            fail(line_no, value_col,
+                 "unsupported format '" + value + "' (expected '" + std::string(kPairCsvFormat) + "')");
           }
         } else if (key == kKeyUnits) {
           if (value != PairSetMetadata{}.units) {
-            fail(line_no, value_col, "unsupported units '" + value + "' (format v1 is '" + PairSetMetadata{}.units + "')");
+            fail(line_no, value_col,
+                 "unsupported units '" + value + "' (format v1 is '" + PairSetMetadata{}.units + "')");
           }
           set.meta.units = value;
         } else if (key == kKeyFrames) {
@@ -296,22 +315,26 @@ ContactPairSet parseContactPairsCsv(std::string_view text, const std::string& or
       std::size_t b = 0;
       while (true) {
         const std::size_t comma = line.find(',', b);
-        fields.push_back(line.substr(b, comma == std::string_view::npos ? std::string_view::npos : comma - b));
+        fields.push_back(
+            line.substr(b, comma == std::string_view::npos ? std::string_view::npos : comma - b));
         if (comma == std::string_view::npos) break;
         b = comma + 1;
       }
       for (std::size_t c = 0; c < std::max(fields.size(), cols.size()); ++c) {
         const int col = static_cast<int>(c) + 1;
-        if (c >= fields.size()) fail(line_no, col, "column header: missing column '" + cols[c] + "'");
+        if (c >= fields.size()) failColumn(line_no, col, "column header: missing column '" + cols[c] + "'");
         if (c >= cols.size()) {
           fail(line_no, col, "column header: unexpected extra column '" + std::string(fields[c]) + "'");
         }
         if (fields[c] != cols[c]) {
-          fail(line_no, col, "column header: expected '" + cols[c] + "', found '" + std::string(fields[c]) + "'");
+          failColumn(line_no, col,
+                     "column header: expected '" + cols[c] + "', found '" + std::string(fields[c]) + "'");
         }
       }
       for (const auto& key : {kKeyFormat, kKeyModel, kKeyScenario, kKeyNominal}) {
-        if (seenKey(key) == 0) fail(line_no, 0, std::string("missing metadata line '# ") + key + ": ...' before the column header");
+        if (seenKey(key) == 0)
+          fail(line_no, 0,
+               std::string("missing metadata line '# ") + key + ": ...' before the column header");
       }
       have_header = true;
       header_line = line_no;
@@ -330,24 +353,30 @@ ContactPairSet parseContactPairsCsv(std::string_view text, const std::string& or
       const std::string_view field =
           line.substr(b, comma == std::string_view::npos ? std::string_view::npos : comma - b);
       if (col > kColumnCount) {
-        fail(line_no, col, "too many columns: expected " + std::to_string(kColumnCount) + ", found at least " + std::to_string(col));
+        failColumn(line_no, col,
+                   "too many columns: expected " + std::to_string(kColumnCount) + ", found at least " +
+                       std::to_string(col));
       }
       if (col == kColPhase) {
         if (!validLabel(field)) {
-          fail(line_no, col, "phase label '" + std::string(field) + "' must be 1..64 characters of [A-Za-z0-9_.:+-]");
+          failColumn(line_no, col,
+                     "phase label '" + std::string(field) + "' must be 1..64 characters of [A-Za-z0-9_.:+-]");
         }
         p.phase = std::string(field);
       } else {
-        if (field.empty()) fail(line_no, col, "empty field (expected a number)");
+        if (field.empty()) failColumn(line_no, col, "empty field (expected a number)");
         double d = 0.0;
         const auto r = std::from_chars(field.data(), field.data() + field.size(), d);
-        if (r.ec == std::errc::result_out_of_range) fail(line_no, col, "number out of range: '" + std::string(field) + "'");
+        if (r.ec == std::errc::result_out_of_range)
+          failColumn(line_no, col, "number out of range: '" + std::string(field) + "'");
         if (r.ec != std::errc() || r.ptr != field.data() + field.size()) {
-          fail(line_no, col, "not a number: '" + std::string(field) + "'");
+          failColumn(line_no, col, "not a number: '" + std::string(field) + "'");
         }
         const bool joint = col >= kColFirstQ && col <= kColLastQ;
         if (std::isinf(d) || (std::isnan(d) && !joint)) {
-          fail(line_no, col, "must be finite (only joint angles may be nan = not recorded), found '" + std::string(field) + "'");
+          failColumn(line_no, col,
+                     "must be finite (only joint angles may be nan = not recorded), found '" +
+                         std::string(field) + "'");
         }
         numbers[col - 1] = d;
       }
@@ -355,8 +384,9 @@ ContactPairSet parseContactPairsCsv(std::string_view text, const std::string& or
       b = comma + 1;
     }
     if (col < kColumnCount) {
-      fail(line_no, col + 1,
-           "missing column (row has " + std::to_string(col) + " columns, expected " + std::to_string(kColumnCount) + ")");
+      failColumn(line_no, col + 1,
+                 "missing column (row has " + std::to_string(col) + " columns, expected " +
+                     std::to_string(kColumnCount) + ")");
     }
     p.t_s = numbers[0];
     for (int j = 0; j < 7; ++j) {
@@ -370,12 +400,14 @@ ContactPairSet parseContactPairsCsv(std::string_view text, const std::string& or
     set.pairs.push_back(std::move(p));
   }
   if (!have_header) {
-    fail(line_no + (text.empty() || text.back() == '\n' ? 1 : 0), 0, "no column header (file ends in the metadata header)");
+    fail(line_no + (text.empty() || text.back() == '\n' ? 1 : 0), 0,
+         "no column header (file ends in the metadata header)");
   }
   if (rows_declared >= 0 && static_cast<std::size_t>(rows_declared) != set.pairs.size()) {
     throw CsvError(origin, rows_line, 0, "",
                    "metadata says rows: " + std::to_string(rows_declared) + " but the file has " +
-                       std::to_string(set.pairs.size()) + " data rows after line " + std::to_string(header_line));
+                       std::to_string(set.pairs.size()) + " data rows after line " +
+                       std::to_string(header_line));
   }
   return set;
 }
@@ -389,12 +421,16 @@ ContactPairSet readContactPairsCsv(const std::string& path) {
   return parseContactPairsCsv(ss.str(), path);
 }
 
-void recomputeContactPoints(std::vector<ContactPair>& pairs, const PalmContactFn& palm, const FingerContactFn& finger) {
+void recomputeContactPoints(std::vector<ContactPair>& pairs, const PalmContactFn& palm,
+                            const FingerContactFn& finger) {
   for (std::size_t i = 0; i < pairs.size(); ++i) {
     auto& p = pairs[i];
-    const auto has_nan = [](const JointAngles& q) { return std::any_of(q.begin(), q.end(), [](double v) { return std::isnan(v); }); };
+    const auto has_nan = [](const JointAngles& q) {
+      return std::any_of(q.begin(), q.end(), [](double v) { return std::isnan(v); });
+    };
     if (has_nan(p.q_palm_rad) || has_nan(p.q_finger_rad)) {
-      throw host::Error("pair " + std::to_string(i) + " has no joint angles (nan): cannot recompute its contact points");
+      throw host::Error("pair " + std::to_string(i) +
+                        " has no joint angles (nan): cannot recompute its contact points");
     }
     p.p_pb_contact_m = palm(p.q_palm_rad, p.p_s_cop_m);
     p.p_fb_contact_m = finger(p.q_finger_rad);

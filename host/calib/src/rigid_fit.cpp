@@ -1,7 +1,6 @@
 #include "selftouch/calib/rigid_fit.hpp"
 
 #include <Eigen/Eigenvalues>
-#include <Eigen/SVD>
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -11,7 +10,11 @@
 namespace selftouch::calib {
 namespace {
 
-constexpr double kDefaultTuning = 2.8;
+// Default tuning in units of σ̂: Huber bounds the pull of every outlier to k·σ̂, so k is small;
+// Cauchy redescends (far outliers get ~no weight), so c is large enough to keep inliers at
+// full-ish weight (2.8 σ is the 95 % quantile of the 3-D Gaussian residual norm).
+constexpr double kDefaultHuberTuning = 1.5;
+constexpr double kDefaultCauchyTuning = 2.8;
 // Median of the norm of a 3-D isotropic Gaussian with unit per-axis σ (chi distribution, 3 dof).
 constexpr double kChi3Median = 1.5381722;
 // The normal matrix is treated as singular beyond this condition number.
@@ -92,9 +95,12 @@ std::string mm(double m) {
 
 const char* toString(RobustLoss loss) {
   switch (loss) {
-    case RobustLoss::kNone: return "none";
-    case RobustLoss::kHuber: return "huber";
-    case RobustLoss::kCauchy: return "cauchy";
+    case RobustLoss::kNone:
+      return "none";
+    case RobustLoss::kHuber:
+      return "huber";
+    case RobustLoss::kCauchy:
+      return "cauchy";
   }
   return "?";
 }
@@ -108,8 +114,8 @@ RobustLoss parseRobustLoss(std::string_view name) {
 
 const char* toString(FitCondition condition) { return condition == FitCondition::kOk ? "ok" : "degenerate"; }
 
-Eigen::Isometry3d weightedRigidFit(const std::vector<Eigen::Vector3d>& p_fb, const std::vector<Eigen::Vector3d>& p_pb,
-                                   const std::vector<double>& w) {
+Eigen::Isometry3d weightedRigidFit(const std::vector<Eigen::Vector3d>& p_fb,
+                                   const std::vector<Eigen::Vector3d>& p_pb, const std::vector<double>& w) {
   validate(p_fb, p_pb);
   const std::size_t n = p_fb.size();
   Eigen::Isometry3d X = Eigen::Isometry3d::Identity();
@@ -129,7 +135,8 @@ Eigen::Isometry3d weightedRigidFit(const std::vector<Eigen::Vector3d>& p_fb, con
   Eigen::Vector3d mean_fb = Eigen::Vector3d::Zero();
   Eigen::Vector3d mean_pb = Eigen::Vector3d::Zero();
   for (std::size_t i = 0; i < n; ++i) {
-    if (!(w[i] >= 0.0) || !std::isfinite(w[i])) throw host::Error("rigid fit: weights must be finite and >= 0");
+    if (!(w[i] >= 0.0) || !std::isfinite(w[i]))
+      throw host::Error("rigid fit: weights must be finite and >= 0");
     if (w[i] > 0.0) ++positive;
     sum_w += w[i];
     mean_fb += w[i] * p_fb[i];
@@ -169,7 +176,9 @@ FitResult fitRigid(const std::vector<Eigen::Vector3d>& p_fb, const std::vector<E
     throw host::Error("rigid fit: invalid options (outlier_threshold, min_scale_m > 0; max_iterations >= 1)");
   }
   const std::size_t n = p_fb.size();
-  const double tuning = options.tuning > 0.0 ? options.tuning : kDefaultTuning;
+  const double tuning = options.tuning > 0.0                 ? options.tuning
+                        : options.loss == RobustLoss::kHuber ? kDefaultHuberTuning
+                                                             : kDefaultCauchyTuning;
   const bool robust = options.loss != RobustLoss::kNone;
 
   FitResult res;
@@ -178,7 +187,9 @@ FitResult fitRigid(const std::vector<Eigen::Vector3d>& p_fb, const std::vector<E
   std::vector<double> r = residuals(res.X_pb_fb, p_fb, p_pb);
   std::vector<double> w(n, 1.0);
   std::vector<double> rho_dw(n, 0.0);
-  auto scale = [&](const std::vector<double>& rr) { return std::max(median(rr) / kChi3Median, options.min_scale_m); };
+  auto scale = [&](const std::vector<double>& rr) {
+    return std::max(median(rr) / kChi3Median, options.min_scale_m);
+  };
   auto reweight = [&](double s) {
     for (std::size_t i = 0; i < n; ++i) lossWeight(options.loss, r[i], tuning * s, w[i], rho_dw[i]);
   };
@@ -223,7 +234,8 @@ FitResult fitRigid(const std::vector<Eigen::Vector3d>& p_fb, const std::vector<E
   }
   res.rms_all_m = std::sqrt(sum_all / static_cast<double>(n));
   res.rms_inliers_m = n_in > 0 ? std::sqrt(sum_in / n_in) : std::numeric_limits<double>::quiet_NaN();
-  res.sigma_residual_m = n_in * 3 > 6 ? std::sqrt(sum_in / (3.0 * n_in - 6.0)) : std::numeric_limits<double>::quiet_NaN();
+  res.sigma_residual_m =
+      n_in * 3 > 6 ? std::sqrt(sum_in / (3.0 * n_in - 6.0)) : std::numeric_limits<double>::quiet_NaN();
 
   // Covariance: Huber's asymptotic covariance of an M-estimator, for the 3-D residual norm with an
   // isotropic approximation (docs/calibration.md):
@@ -249,7 +261,8 @@ FitResult fitRigid(const std::vector<Eigen::Vector3d>& p_fb, const std::vector<E
     if (!(lambda(0) > lambda(5) / kMaxCondition)) {
       res.covariance.setConstant(std::numeric_limits<double>::infinity());
     } else {
-      res.covariance = s_psi2 * (eig.eigenvectors() * lambda.cwiseInverse().asDiagonal() * eig.eigenvectors().transpose());
+      res.covariance =
+          s_psi2 * (eig.eigenvectors() * lambda.cwiseInverse().asDiagonal() * eig.eigenvectors().transpose());
     }
     for (int k = 0; k < 3; ++k) {
       res.sigma_translation_m(k) = std::sqrt(res.covariance(k, k));
@@ -266,26 +279,31 @@ FitResult fitRigid(const std::vector<Eigen::Vector3d>& p_fb, const std::vector<E
       mean += w[i] * p_fb[i];
     }
     mean /= sum_w;
-    Eigen::MatrixX3d P(static_cast<Eigen::Index>(n), 3);
+    // Singular values of the n×3 matrix P with rows sqrt(w_i/Σw)(p_i − p̄) = square roots of the
+    // eigenvalues of the 3×3 scatter PᵀP (cheaper than an n×3 SVD, same numbers).
+    Eigen::Matrix3d scatter = Eigen::Matrix3d::Zero();
     for (std::size_t i = 0; i < n; ++i) {
-      P.row(static_cast<Eigen::Index>(i)) = (std::sqrt(w[i] / sum_w) * (p_fb[i] - mean)).transpose();
+      const Eigen::Vector3d d = p_fb[i] - mean;
+      scatter += (w[i] / sum_w) * d * d.transpose();
     }
-    Eigen::JacobiSVD<Eigen::MatrixX3d> svd(P, Eigen::ComputeFullV);
-    res.spread_singular_values_m = svd.singularValues();
+    Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> scatter_eig(scatter);  // ascending
+    const Eigen::Vector3d ev = scatter_eig.eigenvalues().cwiseMax(0.0);
+    res.spread_singular_values_m = Eigen::Vector3d(std::sqrt(ev(2)), std::sqrt(ev(1)), std::sqrt(ev(0)));
     const Eigen::Vector3d& sv = res.spread_singular_values_m;
     const bool flat_h = !std::isfinite(res.covariance(0, 0));
     if (sv(1) < options.degenerate_ratio * sv(0) || sv(1) < options.degenerate_min_m || flat_h) {
       res.condition = FitCondition::kDegenerate;
-      const Eigen::Vector3d axis = svd.matrixV().col(0);
+      const Eigen::Vector3d axis = scatter_eig.eigenvectors().col(2);
       char dir[96];
       std::snprintf(dir, sizeof dir, "[%.3f %.3f %.3f]", axis.x(), axis.y(), axis.z());
-      res.warning = "degenerate contact set: the contacts are (nearly) collinear - singular values of the centred "
-                    "point matrix (RMS spread along the principal axes) " +
-                    mm(sv(0)) + ", " + mm(sv(1)) + ", " + mm(sv(2)) +
-                    " mm; the rotation about their line (direction " + dir +
-                    " in fb) is not observable, the fitted rotation about it is arbitrary. Collect contacts off "
-                    "that line (spread across it >= " +
-                    mm(std::max(options.degenerate_ratio * sv(0), options.degenerate_min_m)) + " mm).";
+      res.warning =
+          "degenerate contact set: the contacts are (nearly) collinear - singular values of the centred "
+          "point matrix (RMS spread along the principal axes) " +
+          mm(sv(0)) + ", " + mm(sv(1)) + ", " + mm(sv(2)) + " mm; the rotation about their line (direction " +
+          dir +
+          " in fb) is not observable, the fitted rotation about it is arbitrary. Collect contacts off "
+          "that line (spread across it >= " +
+          mm(std::max(options.degenerate_ratio * sv(0), options.degenerate_min_m)) + " mm).";
     }
   }
   return res;
@@ -295,7 +313,8 @@ FitResult fitRigid(const std::vector<ContactPair>& pairs, const FitOptions& opti
   return fitRigid(fingerPoints(pairs), palmPoints(pairs), options);
 }
 
-CrossValidation crossValidate(const std::vector<Eigen::Vector3d>& p_fb, const std::vector<Eigen::Vector3d>& p_pb,
+CrossValidation crossValidate(const std::vector<Eigen::Vector3d>& p_fb,
+                              const std::vector<Eigen::Vector3d>& p_pb,
                               const Eigen::Isometry3d& X_pb_fb_nominal, int folds, const FitOptions& options,
                               FoldAssignment assignment) {
   validate(p_fb, p_pb);
@@ -342,7 +361,8 @@ CrossValidation crossValidate(const std::vector<Eigen::Vector3d>& p_fb, const st
     }
     sum_after += fold_sum;
     cv.n_evaluated += fold_n;
-    cv.fold_rms_after_m.push_back(fold_n > 0 ? std::sqrt(fold_sum / fold_n) : std::numeric_limits<double>::quiet_NaN());
+    cv.fold_rms_after_m.push_back(fold_n > 0 ? std::sqrt(fold_sum / fold_n)
+                                             : std::numeric_limits<double>::quiet_NaN());
   }
   const double nan = std::numeric_limits<double>::quiet_NaN();
   cv.heldout_rms_after_m = cv.n_evaluated > 0 ? std::sqrt(sum_after / cv.n_evaluated) : nan;
@@ -350,7 +370,8 @@ CrossValidation crossValidate(const std::vector<Eigen::Vector3d>& p_fb, const st
   return cv;
 }
 
-CalibrationReport calibrate(const std::vector<Eigen::Vector3d>& p_fb, const std::vector<Eigen::Vector3d>& p_pb,
+CalibrationReport calibrate(const std::vector<Eigen::Vector3d>& p_fb,
+                            const std::vector<Eigen::Vector3d>& p_pb,
                             const Eigen::Isometry3d& X_pb_fb_nominal, const CalibrationOptions& options) {
   CalibrationReport rep;
   rep.X_pb_fb_nominal = X_pb_fb_nominal;
@@ -397,11 +418,13 @@ void writeReportFields(host::JsonWriter& w, const CalibrationReport& rep, Robust
   w.field("heldout_rms_before_mm", rep.heldout.heldout_rms_before_m * 1e3);
   w.field("folds", rep.heldout.folds);
   w.field("heldout_n_evaluated", rep.heldout.n_evaluated);
-  w.field("sigma_translation_mm", std::vector<double>{fit.sigma_translation_m.x() * 1e3, fit.sigma_translation_m.y() * 1e3,
-                                                      fit.sigma_translation_m.z() * 1e3});
+  w.field("sigma_translation_mm",
+          std::vector<double>{fit.sigma_translation_m.x() * 1e3, fit.sigma_translation_m.y() * 1e3,
+                              fit.sigma_translation_m.z() * 1e3});
   constexpr double kDeg = 180.0 / std::numbers::pi;
-  w.field("sigma_rotation_deg", std::vector<double>{fit.sigma_rotation_rad.x() * kDeg, fit.sigma_rotation_rad.y() * kDeg,
-                                                    fit.sigma_rotation_rad.z() * kDeg});
+  w.field("sigma_rotation_deg",
+          std::vector<double>{fit.sigma_rotation_rad.x() * kDeg, fit.sigma_rotation_rad.y() * kDeg,
+                              fit.sigma_rotation_rad.z() * kDeg});
   w.field("condition", toString(fit.condition));
   w.field("warning", fit.warning);
   w.field("spread_singular_values_mm",

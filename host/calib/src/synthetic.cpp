@@ -11,7 +11,8 @@ namespace selftouch::calib {
 Eigen::Isometry3d defaultSyntheticTrueTransform() {
   Eigen::Isometry3d X = Eigen::Isometry3d::Identity();
   X.linear() = (Eigen::AngleAxisd(std::numbers::pi + 0.02, Eigen::Vector3d::UnitZ()) *
-                Eigen::AngleAxisd(0.01, Eigen::Vector3d::UnitY()) * Eigen::AngleAxisd(-0.015, Eigen::Vector3d::UnitX()))
+                Eigen::AngleAxisd(0.01, Eigen::Vector3d::UnitY()) *
+                Eigen::AngleAxisd(-0.015, Eigen::Vector3d::UnitX()))
                    .toRotationMatrix();
   X.translation() = Eigen::Vector3d(0.03, 0.90, 0.015);
   return X;
@@ -94,8 +95,11 @@ SyntheticSet synthesizePairs(const SyntheticOptions& o) {
   const int n_out = static_cast<int>(std::lround(o.outlier_fraction * n));
   std::vector<int> idx(static_cast<std::size_t>(n));
   for (int i = 0; i < n; ++i) idx[static_cast<std::size_t>(i)] = i;
+  // A separate stream picks the outliers, so the same seed gives the same contacts and noise for
+  // every outlier fraction (the clean set is the outlier set minus the displacements).
+  Rng pick(o.seed ^ 0x9E3779B97F4A7C15ULL);
   for (int i = 0; i < n_out; ++i) {  // partial Fisher–Yates with our own RNG (portable)
-    const int j = i + rng.index(n - i);
+    const int j = i + pick.index(n - i);
     std::swap(idx[static_cast<std::size_t>(i)], idx[static_cast<std::size_t>(j)]);
   }
   out.outlier_indices.assign(idx.begin(), idx.begin() + n_out);
@@ -151,7 +155,8 @@ SyntheticSet synthesizePairs(const SyntheticOptions& o) {
     return std::string(buf);
   };
   m.extra.emplace_back("synthetic", "true");
-  m.extra.emplace_back("note", "SYNTHETIC test data from `selftouch calibrate --synthesize`, not a simulation");
+  m.extra.emplace_back("note",
+                       "SYNTHETIC test data from `selftouch calibrate --synthesize`, not a simulation");
   m.extra.emplace_back("X_pb_fb_true", formatTransform(o.X_pb_fb_true));
   m.extra.emplace_back("seed", std::to_string(o.seed));
   m.extra.emplace_back("noise_mm", num(o.noise_mm));
@@ -160,7 +165,9 @@ SyntheticSet synthesizePairs(const SyntheticOptions& o) {
   std::string list;
   for (const int i : out.outlier_indices) list += (list.empty() ? "" : " ") + std::to_string(i);
   m.extra.emplace_back("outlier_indices", list.empty() ? "-" : list);
-  const char* layout = o.layout == SyntheticLayout::kVolume ? "volume" : o.layout == SyntheticLayout::kPlane ? "plane" : "line";
+  const char* layout = o.layout == SyntheticLayout::kVolume  ? "volume"
+                       : o.layout == SyntheticLayout::kPlane ? "plane"
+                                                             : "line";
   m.extra.emplace_back("layout", layout);
   return out;
 }

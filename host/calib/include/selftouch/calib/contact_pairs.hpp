@@ -29,12 +29,12 @@ namespace selftouch::calib {
 using JointAngles = std::array<double, 7>;
 
 struct ContactPair {
-  double t_s = 0.0;             ///< timestamp (any epoch; monotonic within a set)
-  std::string phase;            ///< motion/phase label, e.g. "track_x"; [A-Za-z0-9_.:+-]+, ≤ 64 chars
-  JointAngles q_palm_rad{};     ///< palm arm joint angles
-  JointAngles q_finger_rad{};   ///< finger arm joint angles
-  Eigen::Vector2d p_s_cop_m = Eigen::Vector2d::Zero();  ///< COP in the sensor frame s (x, y)
-  double force_N = 0.0;                                  ///< contact (normal) force
+  double t_s = 0.0;            ///< timestamp (any epoch; monotonic within a set)
+  std::string phase;           ///< motion/phase label, e.g. "track_x"; [A-Za-z0-9_.:+-]+, ≤ 64 chars
+  JointAngles q_palm_rad{};    ///< palm arm joint angles
+  JointAngles q_finger_rad{};  ///< finger arm joint angles
+  Eigen::Vector2d p_s_cop_m = Eigen::Vector2d::Zero();       ///< COP in the sensor frame s (x, y)
+  double force_N = 0.0;                                      ///< contact (normal) force
   Eigen::Vector3d p_pb_contact_m = Eigen::Vector3d::Zero();  ///< contact from the palm chain, in pb
   Eigen::Vector3d p_fb_contact_m = Eigen::Vector3d::Zero();  ///< contact from the finger chain, in fb
 };
@@ -45,7 +45,8 @@ struct PairSetMetadata {
   std::string frames = "p_pb_contact in palm base pb; p_fb_contact in finger base fb; cop in sensor frame s";
   std::string kinematic_model;  ///< e.g. "kuka-lwr4-dh" or "none (synthetic)"; required, non-empty
   std::string scenario;         ///< e.g. "paper"; required, non-empty
-  Eigen::Isometry3d X_pb_fb_nominal = Eigen::Isometry3d::Identity();  ///< the model the pairs were computed with
+  Eigen::Isometry3d X_pb_fb_nominal =
+      Eigen::Isometry3d::Identity();  ///< the model the pairs were computed with
   /// Further keys in file order (e.g. "synthetic", "X_pb_fb_true", "seed"); keys [A-Za-z0-9_]+, values
   /// one line. Round-tripped verbatim.
   std::vector<std::pair<std::string, std::string>> extra;
@@ -64,7 +65,8 @@ struct ContactPairSet {
 /// what() = "FILE:LINE:COLUMN: [column 'NAME': ]MESSAGE".
 class CsvError : public host::Error {
  public:
-  CsvError(const std::string& file, int line, int column, const std::string& column_name, const std::string& what);
+  CsvError(const std::string& file, int line, int column, const std::string& column_name,
+           const std::string& what);
   [[nodiscard]] const std::string& file() const { return file_; }
   [[nodiscard]] int line() const { return line_; }
   [[nodiscard]] int column() const { return column_; }
@@ -99,13 +101,15 @@ ContactPairSet readContactPairsCsv(const std::string& path);
 
 /// Forward kinematics supplied by the caller (e.g. host/robot): the contact as seen by each chain.
 /// palm: q_palm, COP in s → contact in pb. finger: q_finger → stick tip in fb.
-using PalmContactFn = std::function<Eigen::Vector3d(const JointAngles& q_palm_rad, const Eigen::Vector2d& p_s_cop_m)>;
+using PalmContactFn =
+    std::function<Eigen::Vector3d(const JointAngles& q_palm_rad, const Eigen::Vector2d& p_s_cop_m)>;
 using FingerContactFn = std::function<Eigen::Vector3d(const JointAngles& q_finger_rad)>;
 
 /// Recomputes p_pb_contact_m / p_fb_contact_m of every pair from the stored joint angles and COP
 /// with another kinematic model. Throws host::Error naming the pair index if a pair has no joint
 /// angles (NaN). Update meta.kinematic_model yourself.
-void recomputeContactPoints(std::vector<ContactPair>& pairs, const PalmContactFn& palm, const FingerContactFn& finger);
+void recomputeContactPoints(std::vector<ContactPair>& pairs, const PalmContactFn& palm,
+                            const FingerContactFn& finger);
 
 /// Sampling policy for collecting pairs while tracking (issue 6: "10 per motion direction by
 /// default, plus an optional continuous mode"). Call beginPhase() when a motion starts, offer()

@@ -38,12 +38,14 @@ const char* toString(FitCondition condition);  // "ok" | "degenerate"
 
 struct FitOptions {
   RobustLoss loss = RobustLoss::kCauchy;
-  /// Loss tuning constant in units of the robust scale σ̂ (0 = default: 2.8 for both losses — the
-  /// 95 % quantile of the residual norm of an isotropic 3-D Gaussian is 2.80 σ).
+  /// Loss tuning constant in units of the robust scale σ̂ (0 = default: Huber 1.5, which bounds the
+  /// pull of each outlier to 1.5 σ̂; Cauchy 2.8, the 95 % quantile of the residual norm of an
+  /// isotropic 3-D Gaussian).
   double tuning = 0.0;
-  /// A pair is an outlier when |r_i| > outlier_threshold · σ̂ (robust losses only; P = 0.1 % for
-  /// a Gaussian inlier).
-  double outlier_threshold = 4.0;
+  /// A pair is an outlier when |r_i| > outlier_threshold · σ̂ (robust losses only; P ≈ 1e-5 for
+  /// an isotropic 3-D Gaussian inlier, ≈ 1e-3 for 2-D in-plane COP noise). Only counts and
+  /// excludes from the inlier RMS; the estimate itself uses the continuous IRLS weights.
+  double outlier_threshold = 5.0;
   /// σ̂ never drops below this (noise-free data would otherwise weight by rounding noise), m.
   double min_scale_m = 1e-9;
   int max_iterations = 100;
@@ -62,13 +64,13 @@ struct FitResult {
   Eigen::Matrix<double, 6, 6> covariance = Eigen::Matrix<double, 6, 6>::Zero();
   Eigen::Vector3d sigma_translation_m = Eigen::Vector3d::Zero();  ///< sqrt(diag) 0..2
   Eigen::Vector3d sigma_rotation_rad = Eigen::Vector3d::Zero();   ///< sqrt(diag) 3..5
-  std::vector<double> residual_m;  ///< |p_pb_i − X̂ p_fb_i| per pair
-  std::vector<double> weight;      ///< final IRLS weight per pair (1 for kNone)
-  std::vector<bool> outlier;       ///< per pair (all false for kNone)
+  std::vector<double> residual_m;                                 ///< |p_pb_i − X̂ p_fb_i| per pair
+  std::vector<double> weight;  ///< final IRLS weight per pair (1 for kNone)
+  std::vector<bool> outlier;   ///< per pair (all false for kNone)
   int n_pairs = 0;
   int n_outliers = 0;
-  double rms_inliers_m = 0.0;  ///< RMS residual over non-outliers (the fit residual)
-  double rms_all_m = 0.0;      ///< RMS residual over all pairs
+  double rms_inliers_m = 0.0;   ///< RMS residual over non-outliers (the fit residual)
+  double rms_all_m = 0.0;       ///< RMS residual over all pairs
   double robust_scale_m = 0.0;  ///< σ̂ = median(|r|)/1.5382 (per-axis σ of a 3-D Gaussian), ≥ min_scale_m
   double sigma_residual_m = 0.0;  ///< per-axis noise estimate used by the covariance
   /// Singular values of the centred (weighted) p_fb point matrix divided by sqrt(Σw): the RMS
@@ -84,7 +86,8 @@ struct FitResult {
 /// Runs Eigen::umeyama(src, dst, false) on the weighted, centred points (each point also mirrored
 /// through the weighted centroid so Umeyama's own centring is exact). Empty `w` = all ones.
 /// Needs ≥ 3 pairs with w > 0; throws host::Error otherwise.
-Eigen::Isometry3d weightedRigidFit(const std::vector<Eigen::Vector3d>& p_fb, const std::vector<Eigen::Vector3d>& p_pb,
+Eigen::Isometry3d weightedRigidFit(const std::vector<Eigen::Vector3d>& p_fb,
+                                   const std::vector<Eigen::Vector3d>& p_pb,
                                    const std::vector<double>& w = {});
 
 /// The full robust fit. p_fb[i] and p_pb[i] are the same contact seen from the two chains.
@@ -99,8 +102,8 @@ enum class FoldAssignment {
 
 struct CrossValidation {
   int folds = 0;
-  int n_evaluated = 0;  ///< held-out pairs counted (those the training fit classes as inliers)
-  int n_rejected = 0;   ///< held-out pairs beyond outlier_threshold·σ̂ of their training fit
+  int n_evaluated = 0;                ///< held-out pairs counted (those the training fit classes as inliers)
+  int n_rejected = 0;                 ///< held-out pairs beyond outlier_threshold·σ̂ of their training fit
   double heldout_rms_after_m = 0.0;   ///< pooled over all folds, fitted transform of the fold
   double heldout_rms_before_m = 0.0;  ///< the same held-out pairs with the nominal transform
   std::vector<double> fold_rms_after_m;
@@ -110,8 +113,10 @@ struct CrossValidation {
 /// k-fold held-out evaluation: for each fold, fit on the other k−1 folds (same options) and
 /// measure |p_pb − X̂ p_fb| on the held-out fold. k is clamped to n (leave-one-out); needs k ≥ 2
 /// and ≥ 3 training pairs per fold, else throws host::Error.
-CrossValidation crossValidate(const std::vector<Eigen::Vector3d>& p_fb, const std::vector<Eigen::Vector3d>& p_pb,
-                              const Eigen::Isometry3d& X_pb_fb_nominal, int folds, const FitOptions& options = {},
+CrossValidation crossValidate(const std::vector<Eigen::Vector3d>& p_fb,
+                              const std::vector<Eigen::Vector3d>& p_pb,
+                              const Eigen::Isometry3d& X_pb_fb_nominal, int folds,
+                              const FitOptions& options = {},
                               FoldAssignment assignment = FoldAssignment::kInterleaved);
 
 struct CalibrationOptions {
@@ -129,7 +134,8 @@ struct CalibrationReport {
 };
 
 /// fitRigid + crossValidate + rms before/after. Use this from the simulation.
-CalibrationReport calibrate(const std::vector<Eigen::Vector3d>& p_fb, const std::vector<Eigen::Vector3d>& p_pb,
+CalibrationReport calibrate(const std::vector<Eigen::Vector3d>& p_fb,
+                            const std::vector<Eigen::Vector3d>& p_pb,
                             const Eigen::Isometry3d& X_pb_fb_nominal, const CalibrationOptions& options = {});
 CalibrationReport calibrate(const std::vector<ContactPair>& pairs, const Eigen::Isometry3d& X_pb_fb_nominal,
                             const CalibrationOptions& options = {});

@@ -42,7 +42,7 @@ struct SyntheticOptions {
   SyntheticLayout layout = SyntheticLayout::kVolume;
   /// Off-axis jitter (σ, mm) for kLine / kPlane: "nearly" collinear / coplanar sets.
   double layout_jitter_mm = 0.0;
-  Eigen::Vector3d workspace_centre_pb_m{0.45, 0.0, 0.30};
+  Eigen::Vector3d workspace_centre_pb_m{0.45, 0.45, 0.30};
   Eigen::Vector3d workspace_half_extent_m{0.25, 0.25, 0.20};
   Eigen::Isometry3d X_pb_fb_true = defaultSyntheticTrueTransform();
   /// The nominal (e.g. vision-calibrated) transform: R = Exp(θ·a)·R_true, t = t_true + e·d, with
@@ -64,12 +64,12 @@ SyntheticSet synthesizePairs(const SyntheticOptions& options);
 class Rng {
  public:
   explicit Rng(std::uint64_t seed);
-  double uniform();                  ///< [0, 1), 53 bits
+  double uniform();  ///< [0, 1), 53 bits
   double uniform(double lo, double hi);
-  double normal();                   ///< N(0, 1), Box–Muller
-  Eigen::Vector3d unitVector();      ///< uniform on the sphere
-  Eigen::Quaterniond rotation();     ///< uniform on SO(3)
-  int index(int n);                  ///< uniform in [0, n)
+  double normal();                ///< N(0, 1), Box–Muller
+  Eigen::Vector3d unitVector();   ///< uniform on the sphere
+  Eigen::Quaterniond rotation();  ///< uniform on SO(3)
+  int index(int n);               ///< uniform in [0, n)
 
  private:
   std::mt19937_64 engine_;
