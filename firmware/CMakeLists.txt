@@ -14,8 +14,4 @@ else()
     add_subdirectory(sim)
   endif()
   add_subdirectory(sim/usbip)  # the USB/IP device model (its own target, after fw_sim)
-  # The sim HAL's SocketCAN link and selftouch-fw-sim-can (issue #8), on top of fw_sim.
-  if(TARGET selftouch::fw_sim AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/sim/socketcan/CMakeLists.txt)
-    add_subdirectory(sim/socketcan)
-  endif()
 endif()
