@@ -5,14 +5,15 @@ add_library(selftouch_host_sensor STATIC
   src/sensor_client.cpp
   src/recording.cpp
   src/replay_transport.cpp
-  src/schemes.cpp
-  src/sim_transport.cpp)
+  src/schemes.cpp)
 add_library(selftouch::host_sensor ALIAS selftouch_host_sensor)
 target_include_directories(selftouch_host_sensor PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(selftouch_host_sensor PUBLIC selftouch::host_transport selftouch::host_base)
 if(TARGET selftouch_fw_sim_sensor)
+  target_sources(selftouch_host_sensor PRIVATE src/sim_transport.cpp)
   target_link_libraries(selftouch_host_sensor PRIVATE selftouch::fw_sim_sensor)
-  target_compile_definitions(selftouch_host_sensor PRIVATE SELFTOUCH_HAVE_FW_SIM=1)
+else()
+  target_sources(selftouch_host_sensor PRIVATE src/sim_transport_unavailable.cpp)  # until firmware/sim exists
 endif()
 selftouch_project_target(selftouch_host_sensor)
 

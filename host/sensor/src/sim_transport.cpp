@@ -1,11 +1,168 @@
-// sim:// — placeholder until the firmware simulator target exists (replaced below).
+// sim://[?rate_hz=R&seed=S&frames=N&speed=X] — the simulated sensor (frame simulator + the real
+// firmware core, firmware/sim) running in-process, its USB message stream decoded by the same code
+// as a real device's.
+//
+//   rate_hz  scan rate (default 1900; the frame period is rounded to whole microseconds)
+//   seed     frame simulator seed (default 1); the same seed gives bit-identical messages
+//   frames   stop after N scan frames (then the stream ends); 0 = run until stopped (default)
+//   speed    1 = real time (default), X = X times faster, 0 = as fast as possible
+//
+// Device time is the simulated clock (frame k at k·period µs).
+#include <atomic>
+#include <mutex>
+#include <thread>
+#include <vector>
+
+#include "selftouch/fwsim/sim_board.hpp"
+#include "selftouch/fwsim/sim_sensor.hpp"
 #include "selftouch/host/error.hpp"
-#include "selftouch/transport/transport.hpp"
+#include "selftouch/transport/usb_stream.hpp"
 
 namespace selftouch::host {
+namespace {
 
-std::unique_ptr<Transport> makeSimTransport(const std::string& uri) {
-  throw DeviceError("'" + uri + "': this build has no firmware simulator (firmware/sim)");
-}
+class NullBootloader final : public hal::Bootloader {
+ public:
+  void enter() override {}
+};
+
+class SimTransport final : public Transport {
+ public:
+  explicit SimTransport(std::string uri) : uri_(std::move(uri)), session_(uri_) {
+    std::string body = uriBody(uri_);
+    const auto q = body.find('?');
+    if (q != std::string::npos && !body.substr(0, q).empty()) {
+      throw DeviceError("'" + uri_ + "': expected sim://?key=value&... (rate_hz, seed, frames, speed)");
+    }
+    const std::string query = q == std::string::npos ? body : body.substr(q + 1);
+    if (q == std::string::npos && !body.empty()) {
+      throw DeviceError("'" + uri_ + "': expected sim://?key=value&... (rate_hz, seed, frames, speed)");
+    }
+    std::size_t pos = 0;
+    while (pos < query.size()) {
+      const auto amp = query.find('&', pos);
+      const std::string kv = query.substr(pos, amp == std::string::npos ? std::string::npos : amp - pos);
+      pos = amp == std::string::npos ? query.size() : amp + 1;
+      const auto eq = kv.find('=');
+      if (eq == std::string::npos) throw DeviceError("'" + uri_ + "': option '" + kv + "' needs a value");
+      const std::string key = kv.substr(0, eq);
+      const std::string value = kv.substr(eq + 1);
+      try {
+        if (key == "rate_hz") rate_hz_ = std::stod(value);
+        else if (key == "seed") seed_ = std::stoull(value);
+        else if (key == "frames") frames_ = std::stoull(value);
+        else if (key == "speed") speed_ = std::stod(value);
+        else throw DeviceError("'" + uri_ + "': unknown option '" + key + "' (rate_hz, seed, frames, speed)");
+      } catch (const std::logic_error&) {
+        throw DeviceError("'" + uri_ + "': option '" + key + "' has a bad value '" + value + "'");
+      }
+    }
+    if (!(rate_hz_ >= 10 && rate_hz_ <= 100000)) throw DeviceError("'" + uri_ + "': rate_hz must be within 10..100000");
+    if (!(speed_ >= 0)) throw DeviceError("'" + uri_ + "': speed must be >= 0");
+  }
+  ~SimTransport() override { stop(); }
+
+  std::string uri() const override { return uri_; }
+
+  void start(TransportSink& sink) override {
+    if (thread_.joinable()) return;
+    session_.setSink(&sink);
+    stopping_ = false;
+    thread_ = std::thread([this, &sink] { run(sink); });
+  }
+
+  void stop() noexcept override {
+    if (!thread_.joinable()) return;
+    stopping_ = true;
+    thread_.join();
+  }
+
+  CommandReply command(const Command& command, std::chrono::milliseconds timeout) override {
+    return session_.command(command, timeout, sendFn());
+  }
+
+  DeviceInfo deviceInfo(std::chrono::milliseconds timeout) override {
+    return session_.deviceInfo(timeout, sendFn(), "sim (firmware core + frame simulator, seed " + std::to_string(seed_) + ")");
+  }
+
+  TransportCounters counters() const override {
+    TransportCounters c;
+    c.bytes_received = bytes_.load();
+    c.transfers_completed = chunks_.load();
+    return c;
+  }
+
+ private:
+  UsbStreamSession::SendFn sendFn() {
+    return [this](std::span<const std::uint8_t> frame, std::chrono::milliseconds) {
+      if (!thread_.joinable() || ended_) return false;
+      const std::lock_guard lock(host_mutex_);
+      host_bytes_.insert(host_bytes_.end(), frame.begin(), frame.end());
+      return true;
+    };
+  }
+
+  void run(TransportSink& sink) {
+    fwsim::SimUsbLink link;
+    NullBootloader bootloader;
+    fwsim::SimSensorConfig config;
+    config.frame_period_us = static_cast<std::uint32_t>(1e6 / rate_hz_ + 0.5);
+    config.seed = seed_;
+    fwsim::SimulatedSensor sensor(link, bootloader, config);
+    session_.onConnected();
+    const std::int64_t start_ns = monotonicNowNs();
+    std::vector<std::uint8_t> host;
+    std::vector<std::uint8_t> chunk;
+    while (!stopping_ && (frames_ == 0 || sensor.frames() < frames_)) {
+      {
+        const std::lock_guard lock(host_mutex_);
+        host.swap(host_bytes_);
+      }
+      if (!host.empty()) {
+        if (link.hostWrite(host)) host.clear();  // else retry next frame (bulk OUT back-pressure)
+        sensor.poll();
+      }
+      if (speed_ > 0) {
+        const auto due = start_ns + static_cast<std::int64_t>(static_cast<double>(sensor.timeUs()) * 1000.0 / speed_);
+        while (!stopping_ && monotonicNowNs() < due) {
+          const std::int64_t wait = std::min<std::int64_t>(due - monotonicNowNs(), 2'000'000);
+          std::this_thread::sleep_for(std::chrono::nanoseconds(wait));
+        }
+      }
+      sensor.step();
+      chunk.clear();
+      link.takeTx(chunk);
+      if (!chunk.empty()) {
+        session_.onBytes(chunk, monotonicNowNs());
+        bytes_ += chunk.size();
+        ++chunks_;
+      }
+    }
+    if (!stopping_) {
+      // A finite run: let the last commands be answered, then end the stream.
+      ended_ = true;
+      sink.onLinkState(LinkState::kEnded);
+    }
+    session_.onDisconnected();
+  }
+
+  std::string uri_;
+  double rate_hz_ = 1900;
+  std::uint64_t seed_ = 1;
+  std::uint64_t frames_ = 0;
+  double speed_ = 1.0;
+  UsbStreamSession session_;
+  std::thread thread_;
+  std::atomic<bool> stopping_{false};
+  std::atomic<bool> ended_{false};
+  std::mutex host_mutex_;
+  std::vector<std::uint8_t> host_bytes_;
+  std::atomic<std::uint64_t> bytes_{0};
+  std::atomic<std::uint64_t> chunks_{0};
+};
+
+}  // namespace
+
+std::unique_ptr<Transport> makeSimTransport(const std::string& uri) { return std::make_unique<SimTransport>(uri); }
 
 }  // namespace selftouch::host

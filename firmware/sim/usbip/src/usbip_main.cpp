@@ -1,0 +1,240 @@
+// selftouch-fw-sim-usbip — a simulated selftouch sensor attached to the local Linux kernel as a
+// real USB device through USB/IP (vhci_hcd). The firmware core + frame simulator stream through the
+// portable USB stack, which the USB/IP model drives. Needs root and `modprobe vhci-hcd`.
+//
+//   selftouch-fw-sim-usbip [--port N] [--rate-hz R] [--seed S] [--serial S] [--pid 0xPPPP]
+//                          [--reattach] [--lossless] [--max-frames N] [--detach-after-frames N]
+//
+// --reattach: when the kernel drops the connection (a `detach` through sysfs), attach again after
+//   100 ms — the device stays powered, its firmware keeps its state, the host must reconnect.
+// --lossless: pause the simulated scan while the USB stream queue is nearly full (host back-pressure)
+//   instead of dropping messages as the real firmware would.
+#include <fcntl.h>
+#include <poll.h>
+#include <signal.h>
+#include <sys/socket.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <chrono>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <string>
+#include <thread>
+
+#include "selftouch/fw/usb/device.hpp"
+#include "selftouch/fw/usb/hal_link.hpp"
+#include "selftouch/fwsim/sim_sensor.hpp"
+#include "selftouch/fwsim/usbip_model.hpp"
+
+namespace {
+
+using selftouch::fwsim::SimulatedSensor;
+using selftouch::fwsim::UsbipDeviceModel;
+namespace usb = selftouch::fw::usb;
+
+volatile sig_atomic_t g_stop = 0;
+void onSignal(int) { g_stop = 1; }
+
+constexpr const char* kVhci = "/sys/devices/platform/vhci_hcd.0";
+
+struct Options {
+  int port = 0;
+  double rate_hz = 1900;
+  std::uint64_t seed = 1;
+  std::string serial = "SIM0000000000001";
+  std::uint16_t pid = usb::kDefaultProductId;
+  bool reattach = false;
+  bool lossless = false;
+  std::uint64_t max_frames = 0;
+};
+
+[[noreturn]] void usage(const char* why) {
+  std::fprintf(stderr,
+               "selftouch-fw-sim-usbip: %s\nusage: selftouch-fw-sim-usbip [--port N] [--rate-hz R] [--seed S] "
+               "[--serial S] [--pid 0xPPPP] [--reattach] [--lossless] [--max-frames N]\n",
+               why);
+  std::exit(2);
+}
+
+Options parse(int argc, char** argv) {
+  Options o;
+  for (int i = 1; i < argc; ++i) {
+    const std::string a = argv[i];
+    auto next = [&]() -> std::string {
+      if (i + 1 >= argc) usage(("missing value for " + a).c_str());
+      return argv[++i];
+    };
+    if (a == "--port") o.port = std::stoi(next());
+    else if (a == "--rate-hz") o.rate_hz = std::stod(next());
+    else if (a == "--seed") o.seed = std::stoull(next());
+    else if (a == "--serial") o.serial = next();
+    else if (a == "--pid") o.pid = static_cast<std::uint16_t>(std::stoul(next(), nullptr, 0));
+    else if (a == "--reattach") o.reattach = true;
+    else if (a == "--lossless") o.lossless = true;
+    else if (a == "--max-frames") o.max_frames = std::stoull(next());
+    else usage(("unknown argument " + a).c_str());
+  }
+  if (!(o.rate_hz >= 10 && o.rate_hz <= 100000)) usage("--rate-hz must be within 10..100000");
+  if (o.serial.size() > 24) usage("--serial: at most 24 characters");
+  return o;
+}
+
+bool writeAll(int fd, const std::uint8_t* data, std::size_t size) {
+  while (size > 0) {
+    const ssize_t n = ::write(fd, data, size);
+    if (n < 0) {
+      if (errno == EINTR) continue;
+      return false;
+    }
+    data += n;
+    size -= static_cast<std::size_t>(n);
+  }
+  return true;
+}
+
+/// Creates a socketpair and hands one end to vhci_hcd; returns our end (or -1).
+int attach(int port, std::uint32_t devid) {
+  int sv[2];
+  if (::socketpair(AF_UNIX, SOCK_STREAM, 0, sv) != 0) {
+    std::perror("selftouch-fw-sim-usbip: socketpair");
+    return -1;
+  }
+  const std::string path = std::string(kVhci) + "/attach";
+  const int fd = ::open(path.c_str(), O_WRONLY);
+  if (fd < 0) {
+    std::fprintf(stderr, "selftouch-fw-sim-usbip: cannot open %s: %s (modprobe vhci-hcd; root needed)\n", path.c_str(),
+                 std::strerror(errno));
+    ::close(sv[0]);
+    ::close(sv[1]);
+    return -1;
+  }
+  // "<port> <sockfd> <devid> <speed>", speed 2 = USB_SPEED_FULL.
+  const std::string line = std::to_string(port) + " " + std::to_string(sv[1]) + " " + std::to_string(devid) + " 2";
+  const ssize_t n = ::write(fd, line.data(), line.size());
+  const int err = errno;
+  ::close(fd);
+  ::close(sv[1]);  // the kernel holds its own reference
+  if (n != static_cast<ssize_t>(line.size())) {
+    std::fprintf(stderr, "selftouch-fw-sim-usbip: attach '%s' failed: %s\n", line.c_str(), std::strerror(err));
+    ::close(sv[0]);
+    return -1;
+  }
+  return sv[0];
+}
+
+class DetachLog final : public selftouch::hal::Bootloader {
+ public:
+  void enter() override {
+    ++entries;
+    std::fprintf(stderr, "selftouch-fw-sim-usbip: bootloader entry requested (%d); staying in the application\n",
+                 entries);
+  }
+  int entries = 0;
+};
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  const Options opt = parse(argc, argv);
+  ::signal(SIGTERM, onSignal);
+  ::signal(SIGINT, onSignal);
+  ::signal(SIGPIPE, SIG_IGN);
+
+  UsbipDeviceModel model;
+  usb::UsbDeviceConfig uc;
+  uc.product_id = opt.pid;
+  uc.serial = opt.serial.c_str();
+  DetachLog bootloader;
+  usb::BootloaderDetach detach(bootloader);
+  usb::UsbDevice device(model, uc, &detach);
+  model.setDevice(&device);
+  usb::UsbHalLink link(device);
+
+  selftouch::fwsim::SimSensorConfig sc;
+  sc.frame_period_us = static_cast<std::uint32_t>(1e6 / opt.rate_hz + 0.5);
+  sc.seed = opt.seed;
+  sc.usb_pid = opt.pid;
+  sc.serial = opt.serial.c_str();
+  SimulatedSensor sensor(link, bootloader, sc);
+
+  const std::uint8_t address = 2;
+  const std::uint32_t devid = (1u << 16) | address;
+  int fd = attach(opt.port, devid);
+  if (fd < 0) return 1;
+  model.attach(address);
+  std::fprintf(stderr, "selftouch-fw-sim-usbip: attached on vhci port %d (1209:%04x serial %s), %u us frames\n",
+               opt.port, opt.pid, opt.serial.c_str(), sc.frame_period_us);
+
+  using Clock = std::chrono::steady_clock;
+  const auto period = std::chrono::microseconds(sc.frame_period_us);
+  auto next_frame = Clock::now();
+  std::uint8_t buf[65536];
+  int exit_code = 0;
+  while (g_stop == 0) {
+    const auto now = Clock::now();
+    int timeout_ms = 0;
+    if (next_frame > now) {
+      timeout_ms = static_cast<int>(std::chrono::duration_cast<std::chrono::milliseconds>(next_frame - now).count());
+    }
+    pollfd p{fd, POLLIN, 0};
+    const int ready = ::poll(&p, 1, timeout_ms);
+    if (ready < 0 && errno != EINTR) break;
+    if (ready > 0) {
+      const ssize_t n = ::read(fd, buf, sizeof(buf));
+      if (n <= 0) {
+        ::close(fd);
+        fd = -1;
+        std::fprintf(stderr, "selftouch-fw-sim-usbip: the kernel closed the connection (detached)\n");
+        if (!opt.reattach) break;
+        std::this_thread::sleep_for(std::chrono::milliseconds(100));
+        fd = attach(opt.port, devid);
+        if (fd < 0) {
+          exit_code = 1;
+          break;
+        }
+        model.attach(address);
+        std::fprintf(stderr, "selftouch-fw-sim-usbip: re-attached on vhci port %d\n", opt.port);
+        continue;
+      }
+      if (!model.receive(std::span<const std::uint8_t>(buf, static_cast<std::size_t>(n)))) {
+        std::fprintf(stderr, "selftouch-fw-sim-usbip: malformed USB/IP stream from the kernel\n");
+        exit_code = 1;
+        break;
+      }
+      sensor.poll();  // commands that arrived
+    }
+    // Scan frames that are due (catching up if the loop was late).
+    int burst = 0;
+    while (Clock::now() >= next_frame && burst < 64) {
+      if (opt.lossless && device.writeSpace() < 2048) {
+        next_frame = Clock::now() + period;  // the host is behind: hold the scan
+        break;
+      }
+      sensor.step();
+      next_frame += period;
+      ++burst;
+      model.process();
+    }
+    model.process();
+    auto& out = model.output();
+    if (!out.empty()) {
+      if (!writeAll(fd, out.data(), out.size())) {
+        out.clear();
+        continue;  // the read side reports the disconnect
+      }
+      out.clear();
+    }
+    if (opt.max_frames > 0 && sensor.frames() >= opt.max_frames) break;
+  }
+  if (fd >= 0) ::close(fd);
+  const auto& c = model.counters();
+  std::fprintf(stderr,
+               "selftouch-fw-sim-usbip: %llu frames, %llu URBs (%llu bulk IN, %llu bytes), %llu stalls, "
+               "%u stream writes refused\n",
+               static_cast<unsigned long long>(sensor.frames()), static_cast<unsigned long long>(c.submits),
+               static_cast<unsigned long long>(c.bulk_in_urbs), static_cast<unsigned long long>(c.bulk_in_bytes),
+               static_cast<unsigned long long>(c.stalls), device.counters().stream_rejected);
+  return exit_code;
+}
