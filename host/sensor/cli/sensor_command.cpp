@@ -228,7 +228,7 @@ std::string verifyAgainst(const std::string& reference_uri, const std::map<std::
 }
 
 int runStream(const std::string& uri, const app::Args& args, bool record) {
-  const long long frames_wanted = parseCount(args, "frames", record ? 0 : 1000);
+  const long long frames_wanted = parseCount(args, "frames", record || isReplay(uri) ? 0 : 1000);
   const double duration_s = parseSeconds(args, "duration", 0);
   const double timeout_s = parseSeconds(args, "timeout", 60);
   const long long print_every = parseCount(args, "print-every", 0);
@@ -310,12 +310,10 @@ int runStream(const std::string& uri, const app::Args& args, bool record) {
     const bool frames_reached = frames_wanted > 0 && frames >= static_cast<std::uint64_t>(frames_wanted);
     const bool duration_reached = duration_s > 0 && elapsed() >= duration_s;
     const bool reconnects_reached = s.link.reconnects >= static_cast<std::uint64_t>(reconnects_wanted);
-    if ((frames_reached || duration_reached || (frames_wanted == 0 && duration_s == 0)) &&
-        reconnects_reached && tare_done && raw_done) {
-      break;
-    }
+    if ((frames_reached || duration_reached) && reconnects_reached && tare_done && raw_done) break;
     if (s.ended) {
-      if (!isReplay(uri)) failure = "the stream ended early";
+      // Without --frames/--duration a finite source (a replay, sim://?frames=N) runs to its end.
+      if (frames_wanted > 0 || duration_s > 0 || !reconnects_reached) failure = "the stream ended early";
       break;
     }
     if (elapsed() > timeout_s) {

@@ -211,7 +211,9 @@ class UsbTransport final : public Transport {
         libusb_close(h);
         continue;
       }
-      // Start from a clean endpoint state (a previous program may have left a halt or a toggle).
+      // Selecting the interface restarts the device's stream at a message boundary (it drops what
+      // queued up while nobody read); then start from a clean endpoint state (halt, data toggle).
+      libusb_set_interface_alt_setting(h, kUsbStreamInterface, 0);
       libusb_clear_halt(h, kUsbStreamInEndpoint);
       {
         const std::lock_guard lock(handle_mutex_);

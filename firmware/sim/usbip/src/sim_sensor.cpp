@@ -1,7 +1,6 @@
 #include "selftouch/fwsim/sim_sensor.hpp"
 
 #include <cmath>
-#include <cstring>
 
 namespace selftouch::fwsim {
 namespace {
@@ -34,7 +33,7 @@ SimulatedSensor::SimulatedSensor(hal::UsbLink& usb, hal::Bootloader& bootloader,
   dc.info.usb_pid = config.usb_pid;
   dc.info.scan_rate_hz = static_cast<std::uint16_t>(1000000u / config.frame_period_us);
   dc.info.capabilities = wire::kCapRawFrames | wire::kCapDfu | wire::kCapCan;
-  std::strncpy(dc.info.serial.data(), config.serial, dc.info.serial.size());
+  for (std::size_t i = 0; i < dc.info.serial.size() && config.serial[i] != '\0'; ++i) dc.info.serial[i] = config.serial[i];
   const hal::Board board{scan_, clock_, usb, can_, settings_, watchdog_, bootloader};
   device_ = std::make_unique<fw::Device>(board, dc);
   (void)device_->init();  // an empty settings store: the firmware runs on its defaults
