@@ -14,7 +14,8 @@ endif()
 if(TARGET selftouch-fw-sim-usbip)
   selftouch_add_kernel_test(kernel_usb_stream
     GUEST_SCRIPT ${CMAKE_CURRENT_SOURCE_DIR}/guest/usb_stream.sh
-    BINARIES selftouch selftouch-fw-sim-usbip
+    # `selftouch` is defined after tests/ (selftouch_finalize_cli), so name its file, not its target.
+    BINARIES ${CMAKE_RUNTIME_OUTPUT_DIRECTORY}/selftouch selftouch-fw-sim-usbip
     TOOLS lsusb dfu-util
     MODULES vhci-hcd
     TIMEOUT 150
