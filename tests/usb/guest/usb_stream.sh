@@ -34,17 +34,21 @@ check "iSerial +3 $SERIAL"
 check 'bcdUSB +2\.00'
 check 'bMaxPacketSize0 +64'
 check 'bNumInterfaces +2'
-check 'bInterfaceClass +255 Vendor Specific Class'
+check 'bInterfaceClass +255'  # (class names need usb.ids, absent in the guest)
 check 'bEndpointAddress +0x81 +EP 1 IN'
 check 'bEndpointAddress +0x01 +EP 1 OUT'
 check 'Transfer Type +Bulk'
 check 'wMaxPacketSize +0x0040 +1x 64 bytes'
-check 'bInterfaceClass +254 Application Specific Interface'
-check 'bInterfaceSubClass +1 Device Firmware Update'
+check 'bInterfaceClass +254'
+check 'bInterfaceSubClass +1'
 check 'Device Firmware Upgrade Interface Descriptor'
 check 'bcdDFUVersion +1\.10'
 check 'wTransferSize +2048 bytes'
 check 'Will Detach'
+check 'Download Supported'
+check 'wDetachTimeout +1000 milliseconds'
+check 'iSerial +3 '
+check 'iInterface +5 selftouch DFU runtime'
 [ "$(grep -c 'bEndpointAddress' /tmp/lsusb.txt)" = 2 ] || fail "expected exactly two endpoints"
 
 dfu-util -l >/tmp/dfu.txt 2>&1 || true
