@@ -14,7 +14,10 @@ FRAMES=${SELFTOUCH_USB_FRAMES:-20000}
 SERIAL=KTEST0000000042
 URI=usb://1209:0007
 
-selftouch-fw-sim-usbip --rate-hz "$RATE" --serial "$SERIAL" --reattach 2>/tmp/sim.log &
+# --lossless: the emulated guest (TCG, one vCPU shared by the device model, the kernel and the client)
+# cannot sustain the scan in real time, so the simulated scan waits while the USB queue is full
+# instead of dropping: any loss left can only come from the USB path under test.
+selftouch-fw-sim-usbip --rate-hz "$RATE" --serial "$SERIAL" --reattach --lossless 2>/tmp/sim.log &
 sim=$!
 for _ in $(seq 200); do
   [ -e /sys/bus/usb/devices/1-1/idVendor ] && [ -e /sys/bus/usb/devices/1-1:1.1 ] && break
