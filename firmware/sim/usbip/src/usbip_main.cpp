@@ -215,8 +215,8 @@ int main(int argc, char** argv) {
       sensor.step();
       next_frame += period;
       ++burst;
-      model.process();
     }
+    // Frames of a catch-up burst leave together, in full packets (fewer, fuller URBs).
     model.process();
     auto& out = model.output();
     if (!out.empty()) {
