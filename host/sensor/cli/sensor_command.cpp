@@ -68,6 +68,8 @@ double parseSeconds(const app::Args& args, const char* name, double fallback) {
 void writeStats(JsonWriter& j, const SensorStats& s) {
   j.key("frames").value(static_cast<std::int64_t>(s.features.messages));
   j.key("lost").value(static_cast<std::int64_t>(s.features.lost));
+  j.key("gaps").value(static_cast<std::int64_t>(s.features.gaps));
+  j.key("last_gap_sequence").value(static_cast<std::int64_t>(s.features.last_gap_sequence));
   j.key("first_sequence").value(static_cast<std::int64_t>(s.features.first_sequence));
   j.key("last_sequence").value(static_cast<std::int64_t>(s.features.last_sequence));
   j.key("rate_hz").value(s.features.rateHz());

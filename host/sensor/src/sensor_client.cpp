@@ -44,8 +44,10 @@ void SensorClient::count(StreamStats& s, const SampleHeader& h) {
   if (s.messages == 0) {
     s.first_sequence = h.sequence;
     s.first_host_ns = h.host_time_ns;
-  } else {
+  } else if (h.lost_before > 0) {
     s.lost += h.lost_before;
+    ++s.gaps;
+    s.last_gap_sequence = h.sequence;
   }
   ++s.messages;
   s.last_sequence = h.sequence;

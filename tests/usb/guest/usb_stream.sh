@@ -5,6 +5,7 @@ set -e
 fail() {
   echo "usb: FAIL: $*" >&2
   echo "---- device model log" >&2
+  kill "$sim" 2>/dev/null && sleep 0.5
   cat /tmp/sim.log >&2 || true
   exit 1
 }

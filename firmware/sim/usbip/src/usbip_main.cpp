@@ -231,10 +231,10 @@ int main(int argc, char** argv) {
   if (fd >= 0) ::close(fd);
   const auto& c = model.counters();
   std::fprintf(stderr,
-               "selftouch-fw-sim-usbip: %llu frames, %llu URBs (%llu bulk IN, %llu bytes), %llu stalls, "
+               "selftouch-fw-sim-usbip: %llu frames, %llu URBs (%llu bulk IN, %llu bytes), %llu unlinks, %llu stalls, "
                "%u stream writes refused\n",
                static_cast<unsigned long long>(sensor.frames()), static_cast<unsigned long long>(c.submits),
                static_cast<unsigned long long>(c.bulk_in_urbs), static_cast<unsigned long long>(c.bulk_in_bytes),
-               static_cast<unsigned long long>(c.stalls), device.counters().stream_rejected);
+               static_cast<unsigned long long>(c.unlinks), static_cast<unsigned long long>(c.stalls), device.counters().stream_rejected);
   return exit_code;
 }
