@@ -255,6 +255,10 @@ class UsbTransport final : public Transport {
     t.in_flight = false;
     switch (t.transfer->status) {
       case LIBUSB_TRANSFER_COMPLETED:
+        // While stopping, the transfers are cancelled one by one: the device model (or a device's
+        // FIFO) may already have moved bytes into a cancelled one, so a later transfer would show a
+        // gap that is an artefact of stopping. Nothing is delivered after stop() began.
+        if (stopping_) return;
         bumpCounter(&TransportCounters::transfers_completed);
         bumpCounter(&TransportCounters::bytes_received,
                     static_cast<std::uint64_t>(t.transfer->actual_length));
