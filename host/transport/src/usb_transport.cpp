@@ -50,9 +50,17 @@ class LibusbContext {
     if (rc != 0) throw DeviceError(std::string("libusb_init failed: ") + libusb_error_name(rc));
   }
   ~LibusbContext() { libusb_exit(ctx_); }
+  /// A fresh context: re-enumerates the bus. libusb's device list is otherwise kept up to date by
+  /// hotplug events, which need a running udevd (absent on minimal systems and in the test guest).
+  void renew() {
+    libusb_context* fresh = nullptr;
+    if (libusb_init(&fresh) != 0) return;  // keep the old one
+    libusb_exit(ctx_);
+    ctx_ = fresh;
+  }
   LibusbContext(const LibusbContext&) = delete;
   LibusbContext& operator=(const LibusbContext&) = delete;
-  libusb_context* get() const { return ctx_; }
+  [[nodiscard]] libusb_context* get() const { return ctx_; }
 
  private:
   libusb_context* ctx_ = nullptr;
@@ -318,6 +326,8 @@ class UsbTransport final : public Transport {
 
   void run() {
     bool connected = true;
+    int polls = 0;
+    constexpr int kRenewEveryPolls = 4;
     while (!stopping_) {
       if (connected) {
         timeval tv{0, 50000};
@@ -357,6 +367,7 @@ class UsbTransport final : public Transport {
         timeval tv{0, kReconnectPollMs * 1000};
         libusb_handle_events_timeout_completed(ctx_.get(), &tv, nullptr);
         std::string why;
+        if (++polls % kRenewEveryPolls == 0) ctx_.renew();  // no handle or transfer is open now
         if (tryOpen(&why) == 0) {
           bumpCounter(&TransportCounters::reconnects);
           connected = true;
