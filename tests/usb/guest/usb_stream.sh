@@ -86,9 +86,15 @@ grep -q '"tare_ack":true' /tmp/cmd.json || fail "tare not acknowledged"
 grep -q '"raw_command_ack":true' /tmp/cmd.json || fail "raw decimation not acknowledged"
 
 # Detach and re-attach while streaming: the transport reconnects by itself and streams on.
-selftouch sensor stream "$URI" --frames 3000 --expect-reconnects 1 --timeout 40 --json >/tmp/reconnect.json &
+selftouch sensor stream "$URI" --frames 3000 --expect-reconnects 1 --print-every 500 --timeout 60 --json \
+  >/tmp/reconnect.json &
 client=$!
-sleep 1
+# Detach only once the client is streaming (its first progress line).
+for _ in $(seq 400); do
+  grep -q '^seq ' /tmp/reconnect.json 2>/dev/null && break
+  sleep 0.05
+done
+grep -q '^seq ' /tmp/reconnect.json || fail "the reconnect client never streamed"
 echo "usb: detaching port 0 at $(t) s"
 echo 0 >/sys/devices/platform/vhci_hcd.0/detach
 wait "$client" || { cat /tmp/reconnect.json; fail "no reconnect"; }
