@@ -322,6 +322,10 @@ class UsbTransport final : public Transport {
       libusb_close(handle_);
       handle_ = nullptr;
     }
+    // libusb_free_transfer() (and libusb's logging) follow transfer->dev_handle: never leave it
+    // pointing at a closed handle.
+    for (auto& t : transfers_) t.transfer->dev_handle = nullptr;
+    out_transfer_->dev_handle = nullptr;
   }
 
   void run() {
