@@ -43,9 +43,22 @@ std::string permissionHint(const std::string& what) {
          "(then re-plug the sensor), or run as root";
 }
 
+// libusb (1.0.26) logs calls that have no context (libusb_free_transfer of a transfer without a
+// device handle, ...) through a "fallback" context: the first context ever created. A transport
+// renews its own context while reconnecting, so a process-wide context that is never destroyed is
+// created first and stays the fallback.
+void ensureAnchorContext() {
+  static libusb_context* anchor = [] {
+    libusb_context* c = nullptr;
+    return libusb_init(&c) == 0 ? c : nullptr;
+  }();
+  (void)anchor;
+}
+
 class LibusbContext {
  public:
   LibusbContext() {
+    ensureAnchorContext();
     const int rc = libusb_init(&ctx_);
     if (rc != 0) throw DeviceError(std::string("libusb_init failed: ") + libusb_error_name(rc));
   }
