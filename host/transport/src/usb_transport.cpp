@@ -329,16 +329,26 @@ class UsbTransport final : public Transport {
   }
 
   void closeHandle() {
+    // A submitted transfer keeps a reference to the libusb device of the context it ran in; replace
+    // the (idle) transfers by fresh ones while that device and context are still alive, because the
+    // context is renewed while reconnecting.
+    for (auto& t : transfers_) {
+      libusb_free_transfer(t.transfer);
+      t.transfer = libusb_alloc_transfer(0);
+      t.in_flight = false;
+      t.stalled = false;
+    }
+    {
+      const std::lock_guard lock(out_mutex_);
+      libusb_free_transfer(out_transfer_);
+      out_transfer_ = libusb_alloc_transfer(0);
+    }
     const std::lock_guard lock(handle_mutex_);
     if (handle_ != nullptr) {
       libusb_release_interface(handle_, kUsbStreamInterface);
       libusb_close(handle_);
       handle_ = nullptr;
     }
-    // libusb_free_transfer() (and libusb's logging) follow transfer->dev_handle: never leave it
-    // pointing at a closed handle.
-    for (auto& t : transfers_) t.transfer->dev_handle = nullptr;
-    out_transfer_->dev_handle = nullptr;
   }
 
   void run() {
