@@ -308,6 +308,7 @@ int runStream(const std::string& uri, const app::Args& args, bool record) {
                   l.sample.header.sequence, static_cast<unsigned long long>(l.sample.header.device_time_us),
                   l.sample.features.pressure, l.sample.features.cop_x_um, l.sample.features.cop_y_um,
                   l.sample.features.region_count, l.sample.features.flags);
+      std::fflush(stdout);  // progress must be visible while streaming, also into a file or pipe
     }
     const bool frames_reached = frames_wanted > 0 && frames >= static_cast<std::uint64_t>(frames_wanted);
     const bool duration_reached = duration_s > 0 && elapsed() >= duration_s;
