@@ -6,11 +6,6 @@ selftouch_add_test(test_sensor_client SOURCES sensor_client_test.cpp LIBS selfto
 
 # Kernel-in-the-loop (label kernel): the firmware sim as a USB/IP device in a Debian kernel.
 include(${PROJECT_SOURCE_DIR}/tests/kernel/KernelTest.cmake)
-# KernelTest.cmake's include_guard(GLOBAL) skips its body here, so its runner variable (a normal
-# variable of tests/kernel's scope) is not visible in this directory: set it again.
-if(NOT _SELFTOUCH_KERNEL_RUNNER)
-  set(_SELFTOUCH_KERNEL_RUNNER ${PROJECT_SOURCE_DIR}/tests/kernel/run_kernel_test.sh)
-endif()
 if(TARGET selftouch-fw-sim-usbip)
   selftouch_add_kernel_test(kernel_usb_stream
     GUEST_SCRIPT ${CMAKE_CURRENT_SOURCE_DIR}/guest/usb_stream.sh
