@@ -43,16 +43,37 @@ std::string permissionHint(const std::string& what) {
          "(then re-plug the sensor), or run as root";
 }
 
+// libusb (1.0.26) logs calls that have no context (libusb_free_transfer of a transfer without a
+// device handle, ...) through a "fallback" context: the first context ever created. A transport
+// renews its own context while reconnecting, so a process-wide context that is never destroyed is
+// created first and stays the fallback.
+void ensureAnchorContext() {
+  static libusb_context* anchor = [] {
+    libusb_context* c = nullptr;
+    return libusb_init(&c) == 0 ? c : nullptr;
+  }();
+  (void)anchor;
+}
+
 class LibusbContext {
  public:
   LibusbContext() {
+    ensureAnchorContext();
     const int rc = libusb_init(&ctx_);
     if (rc != 0) throw DeviceError(std::string("libusb_init failed: ") + libusb_error_name(rc));
   }
   ~LibusbContext() { libusb_exit(ctx_); }
+  /// A fresh context: re-enumerates the bus. libusb's device list is otherwise kept up to date by
+  /// hotplug events, which need a running udevd (absent on minimal systems and in the test guest).
+  void renew() {
+    libusb_context* fresh = nullptr;
+    if (libusb_init(&fresh) != 0) return;  // keep the old one
+    libusb_exit(ctx_);
+    ctx_ = fresh;
+  }
   LibusbContext(const LibusbContext&) = delete;
   LibusbContext& operator=(const LibusbContext&) = delete;
-  libusb_context* get() const { return ctx_; }
+  [[nodiscard]] libusb_context* get() const { return ctx_; }
 
  private:
   libusb_context* ctx_ = nullptr;
@@ -211,7 +232,9 @@ class UsbTransport final : public Transport {
         libusb_close(h);
         continue;
       }
-      // Start from a clean endpoint state (a previous program may have left a halt or a toggle).
+      // Selecting the interface restarts the device's stream at a message boundary (it drops what
+      // queued up while nobody read); then start from a clean endpoint state (halt, data toggle).
+      libusb_set_interface_alt_setting(h, kUsbStreamInterface, 0);
       libusb_clear_halt(h, kUsbStreamInEndpoint);
       {
         const std::lock_guard lock(handle_mutex_);
@@ -253,6 +276,10 @@ class UsbTransport final : public Transport {
     t.in_flight = false;
     switch (t.transfer->status) {
       case LIBUSB_TRANSFER_COMPLETED:
+        // While stopping, the transfers are cancelled one by one: the device model (or a device's
+        // FIFO) may already have moved bytes into a cancelled one, so a later transfer would show a
+        // gap that is an artefact of stopping. Nothing is delivered after stop() began.
+        if (stopping_) return;
         bumpCounter(&TransportCounters::transfers_completed);
         bumpCounter(&TransportCounters::bytes_received,
                     static_cast<std::uint64_t>(t.transfer->actual_length));
@@ -302,6 +329,20 @@ class UsbTransport final : public Transport {
   }
 
   void closeHandle() {
+    // A submitted transfer keeps a reference to the libusb device of the context it ran in; replace
+    // the (idle) transfers by fresh ones while that device and context are still alive, because the
+    // context is renewed while reconnecting.
+    for (auto& t : transfers_) {
+      libusb_free_transfer(t.transfer);
+      t.transfer = libusb_alloc_transfer(0);
+      t.in_flight = false;
+      t.stalled = false;
+    }
+    {
+      const std::lock_guard lock(out_mutex_);
+      libusb_free_transfer(out_transfer_);
+      out_transfer_ = libusb_alloc_transfer(0);
+    }
     const std::lock_guard lock(handle_mutex_);
     if (handle_ != nullptr) {
       libusb_release_interface(handle_, kUsbStreamInterface);
@@ -312,6 +353,8 @@ class UsbTransport final : public Transport {
 
   void run() {
     bool connected = true;
+    int polls = 0;
+    constexpr int kRenewEveryPolls = 4;
     while (!stopping_) {
       if (connected) {
         timeval tv{0, 50000};
@@ -351,6 +394,7 @@ class UsbTransport final : public Transport {
         timeval tv{0, kReconnectPollMs * 1000};
         libusb_handle_events_timeout_completed(ctx_.get(), &tv, nullptr);
         std::string why;
+        if (++polls % kRenewEveryPolls == 0) ctx_.renew();  // no handle or transfer is open now
         if (tryOpen(&why) == 0) {
           bumpCounter(&TransportCounters::reconnects);
           connected = true;
