@@ -1,0 +1,8 @@
+# selftouch::host_control — composite tactile servoing (paper Eqs. 2–5), the task state machine and
+# safety, palm trajectories. Pure computation on Eigen fixed-size types; never sees a socket.
+add_library(selftouch_host_control STATIC
+  src/arm_kinematics.cpp src/servo.cpp src/dls.cpp src/trajectory.cpp src/controller.cpp)
+add_library(selftouch::host_control ALIAS selftouch_host_control)
+target_include_directories(selftouch_host_control PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_link_libraries(selftouch_host_control PUBLIC selftouch::host_base Eigen3::Eigen)
+selftouch_project_target(selftouch_host_control)

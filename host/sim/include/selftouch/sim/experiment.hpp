@@ -1,0 +1,57 @@
+// A whole experiment: load a scenario, run its runs, write their CSVs, calibrate the base transform
+// from the contact pairs collected while tracking (issue 6 item 4) and re-run the listed runs with the
+// calibrated model. Used by `selftouch sim` and `selftouch demo`.
+#pragma once
+
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "selftouch/sim/scenario.hpp"
+
+namespace selftouch::sim {
+
+struct ExperimentOptions {
+  std::string scenario = "paper";  // name in scenarios/ or a path
+  std::string out_dir = "out/sim-paper";
+  std::vector<std::string> overrides;  // "section.key=value"
+  std::string only_runs;               // comma list; empty = all
+  bool log = true;                     // progress on stderr
+};
+
+struct CalibrationOutcome {
+  int n_fit = 0;
+  int n_heldout = 0;
+  Eigen::Isometry3d X_pb_fb_true = Eigen::Isometry3d::Identity();
+  Eigen::Isometry3d X_pb_fb_nominal = Eigen::Isometry3d::Identity();
+  Eigen::Isometry3d X_pb_fb_calibrated = Eigen::Isometry3d::Identity();
+  double translation_error_mm = 0.0;  // calibrated vs truth
+  double rotation_error_deg = 0.0;
+  double nominal_translation_error_mm = 0.0;
+  double nominal_rotation_error_deg = 0.0;
+  double fit_rms_before_mm = 0.0;
+  double fit_rms_after_mm = 0.0;
+  double heldout_rms_before_mm = 0.0;
+  double heldout_rms_after_mm = 0.0;
+  std::string estimator;  // which fit produced X_pb_fb_calibrated
+  std::string pairs_csv;
+  std::string errors_csv;  // per held-out contact: error before/after in x, y, z
+};
+
+struct ExperimentResult {
+  std::string scenario;
+  std::string out_dir;
+  std::vector<RunResult> runs;  // rows dropped after the CSVs are written
+  std::vector<std::string> csv_paths;
+  double sim_time_s = 0.0;
+  double wall_time_s = 0.0;
+  double realtime_factor = 0.0;
+  std::optional<CalibrationOutcome> calibration;
+  bool ok = true;
+};
+
+ExperimentResult runExperiment(const ExperimentOptions& options);
+std::string formatSummary(const ExperimentResult& result);
+std::string toJson(const ExperimentResult& result);
+
+}  // namespace selftouch::sim

@@ -1,0 +1,203 @@
+#include "selftouch/sim/experiment.hpp"
+
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <numbers>
+#include <set>
+#include <sstream>
+
+#include "selftouch/host/atomic_file.hpp"
+#include "selftouch/host/config.hpp"
+#include "selftouch/host/error.hpp"
+#include "selftouch/host/json.hpp"
+#include "selftouch/sim/calibration_step.hpp"
+
+namespace selftouch::sim {
+namespace {
+
+std::set<std::string> splitSet(const std::string& s) {
+  std::set<std::string> out;
+  std::stringstream ss(s);
+  std::string item;
+  while (std::getline(ss, item, ',')) {
+    if (!item.empty()) out.insert(item);
+  }
+  return out;
+}
+
+void logLine(const ExperimentOptions& opt, const RunResult& r) {
+  if (!opt.log) return;
+  const RunMetrics& m = r.metrics;
+  std::fprintf(stderr,
+               "sim: %-24s %-11s %6.1f s sim in %6.3f s wall (%5.0fx)  COP rms %.3f mm  F rms %.4f N  %s%s\n",
+               r.name.c_str(), control::toString(r.variant), m.sim_time_s, m.wall_time_s,
+               m.wall_time_s > 0 ? m.sim_time_s / m.wall_time_s : 0.0, m.cop_rms_mm, m.force_rms_N,
+               control::toString(m.final_phase),
+               m.stop_reason == control::StopReason::kNone
+                   ? ""
+                   : (std::string(" (") + control::toString(m.stop_reason) + ")").c_str());
+}
+
+}  // namespace
+
+ExperimentResult runExperiment(const ExperimentOptions& opt) {
+  const std::string path = scenarioPath(opt.scenario);
+  host::Config cfg = host::Config::load(path);
+  for (const auto& o : opt.overrides) {
+    const auto eq = o.find('=');
+    if (eq == std::string::npos) throw host::ConfigError("--set", 0, o, "expected section.key=value");
+    cfg.set(o.substr(0, eq), o.substr(eq + 1));
+  }
+  const Scenario sc = loadScenario(cfg);
+  std::filesystem::create_directories(opt.out_dir);
+
+  ExperimentResult res;
+  res.scenario = sc.name;
+  res.out_dir = opt.out_dir;
+  const std::set<std::string> only = splitSet(opt.only_runs);
+
+  auto record = [&](RunResult r) {
+    const std::string csv = opt.out_dir + "/" + r.name + ".csv";
+    writeRunCsv(csv, r);
+    res.csv_paths.push_back(csv);
+    res.sim_time_s += r.metrics.sim_time_s;
+    res.wall_time_s += r.metrics.wall_time_s;
+    logLine(opt, r);
+    r.rows.clear();
+    r.rows.shrink_to_fit();
+    res.runs.push_back(std::move(r));
+  };
+
+  std::vector<PairSample> fit_pairs;
+  std::vector<PairSample> heldout_pairs;
+  for (const auto& run : sc.runs) {
+    if (!only.empty() && only.count(run.name) == 0) continue;
+    RunResult r = runScenario(sc, run, sc.X_pb_fb_nominal);
+    for (const auto& p : r.pairs) {
+      // Fit on the source run's sampled pairs; every continuous sample of any run is held out.
+      if (p.heldout) {
+        heldout_pairs.push_back(p);
+      } else if (run.name == sc.calibration_source) {
+        fit_pairs.push_back(p);
+      }
+    }
+    record(std::move(r));
+  }
+
+  if (sc.calibrate && !fit_pairs.empty()) {
+    CalibrationOutcome cal = calibrateBase(sc, fit_pairs, heldout_pairs, opt.out_dir);
+    for (const auto& name : sc.recalibrated_runs) {
+      for (const auto& run : sc.runs) {
+        if (run.name != name || (!only.empty() && only.count(run.name) == 0)) continue;
+        RunSpec again = run;
+        again.name = run.name + "_calibrated";
+        again.collect_pairs = false;
+        RunResult r = runScenario(sc, again, cal.X_pb_fb_calibrated);
+        r.calibrated_model = true;
+        record(std::move(r));
+      }
+    }
+    res.calibration = cal;
+  }
+  res.realtime_factor = res.wall_time_s > 0.0 ? res.sim_time_s / res.wall_time_s : 0.0;
+  return res;
+}
+
+std::string formatSummary(const ExperimentResult& res) {
+  std::string out;
+  char buf[512];
+  std::snprintf(
+      buf, sizeof buf, "\nscenario %s: %.1f s simulated in %.2f s (%.0fx real time); CSVs in %s\n\n",
+      res.scenario.c_str(), res.sim_time_s, res.wall_time_s, res.realtime_factor, res.out_dir.c_str());
+  out += buf;
+  std::snprintf(buf, sizeof buf, "%-24s %-11s %6s %10s %10s %10s %10s %10s  %s\n", "run", "variant", "model",
+                "COP rms", "COP max", "COP true", "F rms", "no contact", "end");
+  out += buf;
+  std::snprintf(buf, sizeof buf, "%-24s %-11s %6s %10s %10s %10s %10s %10s\n", "", "", "", "mm", "mm",
+                "rms mm", "N", "s");
+  out += buf;
+  for (const auto& r : res.runs) {
+    const RunMetrics& m = r.metrics;
+    std::string end = control::toString(m.final_phase);
+    if (m.stop_reason != control::StopReason::kNone)
+      end += std::string(" (") + control::toString(m.stop_reason) + ")";
+    if (m.track_samples == 0) {
+      std::snprintf(buf, sizeof buf, "%-24s %-11s %6s %10s %10s %10s %10s %10s  %s\n", r.name.c_str(),
+                    control::toString(r.variant), r.calibrated_model ? "calib" : "nom", "-", "-", "-", "-",
+                    "-", end.c_str());
+    } else {
+      std::snprintf(buf, sizeof buf, "%-24s %-11s %6s %10.3f %10.3f %10.3f %10.4f %10.2f  %s\n",
+                    r.name.c_str(), control::toString(r.variant), r.calibrated_model ? "calib" : "nom",
+                    m.cop_rms_mm, m.cop_max_mm, m.cop_true_rms_mm, m.force_rms_N, m.contact_lost_s,
+                    end.c_str());
+    }
+    out += buf;
+  }
+  if (res.calibration) {
+    const CalibrationOutcome& c = *res.calibration;
+    std::snprintf(buf, sizeof buf,
+                  "\ncalibration of X_pb_fb (%s) from %d contact pairs, evaluated on %d held-out contacts:\n"
+                  "  %-28s %12s %12s\n  %-28s %12.3f %12.3f\n  %-28s %12.4f %12.4f\n  %-28s %12.3f %12.3f\n"
+                  "  %-28s %12.3f %12.3f\n",
+                  c.estimator.c_str(), c.n_fit, c.n_heldout, "", "before", "after", "translation error (mm)",
+                  c.nominal_translation_error_mm, c.translation_error_mm, "rotation error (deg)",
+                  c.nominal_rotation_error_deg, c.rotation_error_deg, "fit residual rms (mm)",
+                  c.fit_rms_before_mm, c.fit_rms_after_mm, "held-out contact rms (mm)",
+                  c.heldout_rms_before_mm, c.heldout_rms_after_mm);
+    out += buf;
+  }
+  return out;
+}
+
+std::string toJson(const ExperimentResult& res) {
+  host::JsonWriter j;
+  j.beginObject();
+  j.field("scenario", res.scenario);
+  j.field("out_dir", res.out_dir);
+  j.field("realtime_factor", res.realtime_factor);
+  j.field("sim_time_s", res.sim_time_s);
+  j.field("wall_time_s", res.wall_time_s);
+  j.key("runs").beginObject();
+  for (const auto& r : res.runs) {
+    const RunMetrics& m = r.metrics;
+    j.key(r.name).beginObject();
+    j.field("variant", control::toString(r.variant));
+    j.field("calibrated_model", r.calibrated_model);
+    j.field("cop_rms_mm", m.cop_rms_mm);
+    j.field("cop_max_mm", m.cop_max_mm);
+    j.field("cop_true_rms_mm", m.cop_true_rms_mm);
+    j.field("force_rms_N", m.force_rms_N);
+    j.field("force_max_N", m.force_max_N);
+    j.field("contact_lost_s", m.contact_lost_s);
+    j.field("track_samples", m.track_samples);
+    j.field("completed", m.completed);
+    j.field("final_phase", control::toString(m.final_phase));
+    j.field("stop_reason", control::toString(m.stop_reason));
+    j.field("sim_time_s", m.sim_time_s);
+    j.field("realtime_factor", m.wall_time_s > 0 ? m.sim_time_s / m.wall_time_s : 0.0);
+    j.endObject();
+  }
+  j.endObject();
+  if (res.calibration) {
+    const CalibrationOutcome& c = *res.calibration;
+    j.key("calibration").beginObject();
+    j.field("estimator", c.estimator);
+    j.field("n_pairs", c.n_fit);
+    j.field("n_heldout", c.n_heldout);
+    j.field("translation_error_mm", c.translation_error_mm);
+    j.field("rotation_error_deg", c.rotation_error_deg);
+    j.field("nominal_translation_error_mm", c.nominal_translation_error_mm);
+    j.field("nominal_rotation_error_deg", c.nominal_rotation_error_deg);
+    j.field("fit_rms_before_mm", c.fit_rms_before_mm);
+    j.field("fit_rms_after_mm", c.fit_rms_after_mm);
+    j.field("heldout_rms_before_mm", c.heldout_rms_before_mm);
+    j.field("heldout_rms_after_mm", c.heldout_rms_after_mm);
+    j.endObject();
+  }
+  j.field("ok", res.ok);
+  j.endObject();
+  return j.str();
+}
+
+}  // namespace selftouch::sim

@@ -1,0 +1,523 @@
+#include "selftouch/sim/scenario.hpp"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <numbers>
+#include <set>
+#include <sstream>
+
+#include "selftouch/geometry/taxel.hpp"
+#include "selftouch/host/atomic_file.hpp"
+#include "selftouch/host/error.hpp"
+
+#ifndef SELFTOUCH_SCENARIO_DIR
+#define SELFTOUCH_SCENARIO_DIR "scenarios"
+#endif
+
+namespace selftouch::sim {
+namespace {
+
+using control::Vector7d;
+constexpr double kMm = 1e-3;
+constexpr double kDeg = std::numbers::pi / 180.0;
+
+std::vector<std::string> splitList(const std::string& s) {
+  std::vector<std::string> out;
+  std::stringstream ss(s);
+  std::string item;
+  while (std::getline(ss, item, ',')) {
+    const auto b = item.find_first_not_of(" \t");
+    const auto e = item.find_last_not_of(" \t");
+    if (b != std::string::npos) out.push_back(item.substr(b, e - b + 1));
+  }
+  return out;
+}
+
+Eigen::Vector3d vec3(const host::Config& c, const std::string& key, const Eigen::Vector3d& fallback) {
+  if (!c.has(key)) return fallback;
+  const auto v = c.getDoubles(key, 3);
+  return {v[0], v[1], v[2]};
+}
+
+Eigen::Vector2d vec2(const host::Config& c, const std::string& key, const Eigen::Vector2d& fallback) {
+  if (!c.has(key)) return fallback;
+  const auto v = c.getDoubles(key, 2);
+  return {v[0], v[1]};
+}
+
+/// Paper 1-based taxel (R, C) → its centre in frame s (m).
+Eigen::Vector2d paperTaxel(int row_1based, int col_1based) {
+  const int r = geometry::fromPaperIndex(row_1based);
+  const int c = geometry::fromPaperIndex(col_1based);
+  return {geometry::taxelCentreXUm(c) * 1e-6, geometry::taxelCentreYUm(r) * 1e-6};
+}
+
+std::vector<Eigen::Vector2d> taxelList(const host::Config& c, const std::string& key) {
+  const auto v = c.getDoubles(key);
+  if (v.size() % 2 != 0)
+    throw host::ConfigError(c.origin(), 0, key, "expects pairs of paper taxel coordinates (R, C)");
+  std::vector<Eigen::Vector2d> out;
+  for (std::size_t i = 0; i < v.size(); i += 2) {
+    const int r = static_cast<int>(std::lround(v[i]));
+    const int col = static_cast<int>(std::lround(v[i + 1]));
+    if (r < 1 || r > geometry::kRows || col < 1 || col > geometry::kCols || r != v[i] || col != v[i + 1]) {
+      throw host::ConfigError(c.origin(), 0, key, "paper taxel coordinates are integers 1..16");
+    }
+    out.push_back(paperTaxel(r, col));
+  }
+  return out;
+}
+
+Eigen::Matrix3d sensorOrientation() {
+  // Sensor frame s at the start: normal z_s along +x_g (towards the finger arm), x_s up (+z_g).
+  Eigen::Matrix3d R;
+  R.col(0) = Eigen::Vector3d::UnitZ();
+  R.col(2) = Eigen::Vector3d::UnitX();
+  R.col(1) = R.col(2).cross(R.col(0));
+  return R;
+}
+
+bool solveWithSeeds(const control::ArmKinematics& arm, const Eigen::Isometry3d& X_b_e, Vector7d& q_out) {
+  const double seeds[][7] = {{0.0, 0.6, 0.0, -1.4, 0.0, -0.9, 0.0},
+                             {0.0, -0.6, 0.0, 1.4, 0.0, 0.9, 0.0},
+                             {0.3, 0.8, 0.0, -1.2, 0.0, -1.0, 0.0},
+                             {0.0, 1.0, 0.0, -1.0, 0.0, 1.0, 0.0}};
+  double best_margin = -1.0;
+  for (const auto& s : seeds) {
+    Vector7d q = Eigen::Map<const Vector7d>(s);
+    if (!solveFlangePose(arm, X_b_e, q)) continue;
+    double margin = 1e9;
+    for (int i = 0; i < control::kArmDof; ++i) {
+      margin = std::min({margin, arm.q_max_rad[i] - q[i], q[i] - arm.q_min_rad[i]});
+    }
+    if (margin > best_margin) {
+      best_margin = margin;
+      q_out = q;
+    }
+  }
+  return best_margin > 0.2;
+}
+
+}  // namespace
+
+std::string scenarioPath(const std::string& name_or_path) {
+  if (name_or_path.find('/') != std::string::npos || name_or_path.find(".ini") != std::string::npos) {
+    return name_or_path;
+  }
+  return std::string(SELFTOUCH_SCENARIO_DIR) + "/" + name_or_path + ".ini";
+}
+
+Scenario loadScenario(const host::Config& c) {
+  Scenario sc;
+  sc.origin = c.origin();
+  std::set<std::string> known;
+  auto k = [&](const std::string& key) -> const std::string& { return *known.insert(key).first; };
+
+  sc.name = c.getString(k("scenario.name"), "unnamed");
+  const auto run_names = splitList(c.getString(k("scenario.runs")));
+  if (run_names.empty()) throw host::ConfigError(c.origin(), 0, "scenario.runs", "lists no runs");
+
+  // World.
+  WorldConfig& w = sc.world;
+  const double base_distance = c.getDouble(k("world.base_distance_m"), 1.45, 0.5, 2.0);
+  const double base_yaw = c.getDouble(k("world.base_yaw_deg"), 180.0, -360.0, 360.0) * kDeg;
+  const Eigen::Vector3d base_offset = vec3(c, k("world.base_offset_m"), Eigen::Vector3d::Zero());
+  w.X_pb_fb_true = Eigen::Translation3d(Eigen::Vector3d(base_distance, 0, 0) + base_offset) *
+                   Eigen::AngleAxisd(base_yaw, Eigen::Vector3d::UnitZ());
+  const Eigen::Vector3d err_t = vec3(c, k("world.base_error_mm"), Eigen::Vector3d(6, -5, 4)) * kMm;
+  const Eigen::Vector3d err_r = vec3(c, k("world.base_error_deg"), Eigen::Vector3d(0.5, -0.6, 0.6)) * kDeg;
+  Eigen::Isometry3d X_err = Eigen::Isometry3d::Identity();
+  X_err.linear() = control::expSO3(err_r);
+  X_err.translation() = err_t;
+  sc.X_pb_fb_nominal = w.X_pb_fb_true * X_err;  // error expressed in the finger base frame fb
+  w.stick_length_m = c.getDouble(k("world.stick_length_mm"), 150.0, 10.0, 500.0) * kMm;
+  w.tip_radius_m = 0.5 * c.getDouble(k("world.tip_diameter_mm"), 2.0, 0.2, 20.0) * kMm;
+  w.X_pe_s = Eigen::Translation3d(0, 0, c.getDouble(k("world.sensor_offset_mm"), 10.0, 0.0, 200.0) * kMm) *
+             Eigen::Isometry3d::Identity();
+  const double stiffness = c.getDouble(k("world.stiffness_Nm_rad"), 1000.0, 10.0, 1e5);
+  const double damping = c.getDouble(k("world.damping_ratio"), 0.7, 0.05, 5.0);
+  w.palm_impedance.stiffness_Nm_rad = w.finger_impedance.stiffness_Nm_rad = stiffness;
+  w.palm_impedance.damping_ratio = w.finger_impedance.damping_ratio = damping;
+  w.foam.ref_force_N = 1.0;
+  w.foam.ref_depth_m = c.getDouble(k("world.foam_depth_at_1N_mm"), 0.5, 0.01, 5.0) * kMm;
+  w.foam.exponent = c.getDouble(k("world.foam_exponent"), 1.5, 1.0, 3.0);
+  w.foam.damping_Ns_m = c.getDouble(k("world.foam_damping_Ns_m"), 20.0, 0.0, 1000.0);
+  w.foam.friction_mu = c.getDouble(k("world.friction_mu"), 0.2, 0.0, 2.0);
+  const Eigen::Vector3d palm_pos = vec3(c, k("world.palm_position_m"), Eigen::Vector3d(0.65, 0.0, 0.5));
+  sc.X_g_s_start.linear() = sensorOrientation();
+  sc.X_g_s_start.translation() = palm_pos;
+  sc.finger_offset_m = vec2(c, k("world.finger_offset_mm"), Eigen::Vector2d(4.0, -3.0)) * kMm;
+  sc.finger_gap_m = c.getDouble(k("world.finger_gap_mm"), 4.0, 0.5, 50.0) * kMm;
+
+  // Sensor and rates.
+  const std::string model = c.getString(k("sensor.model"), "firmware");
+  if (model == "ideal") {
+    sc.sensor = SensorModel::kIdeal;
+  } else if (model == "firmware") {
+    sc.sensor = SensorModel::kFirmware;
+  } else {
+    throw host::ConfigError(c.origin(), 0, "sensor.model",
+                            "must be 'ideal' or 'firmware', not '" + model + "'");
+  }
+  sc.ideal_sensor.cop_noise_m = c.getDouble(k("sensor.cop_noise_mm"), 0.05, 0.0, 5.0) * kMm;
+  sc.ideal_sensor.force_noise_N = c.getDouble(k("sensor.force_noise_N"), 0.005, 0.0, 1.0);
+  sc.seed = static_cast<std::uint64_t>(c.getInt(k("sensor.seed"), 1));
+  sc.ideal_sensor.seed = sc.seed;
+  sc.control_hz = c.getDouble(k("rates.control_hz"), 250.0, 50.0, 1000.0);
+  sc.frame_hz = c.getDouble(k("rates.frame_hz"), 1900.0, 100.0, 10000.0);
+  w.max_physics_step_s = 1.0 / c.getDouble(k("rates.physics_hz"), 3800.0, 1000.0, 100000.0);
+
+  // Controller.
+  control::ControllerConfig& cc = sc.controller;
+  cc.force_N = c.getDouble(k("controller.force_N"), 1.0, 0.05, 10.0);
+  cc.gains.kp_cop_per_s = c.getDouble(k("controller.kp_cop_per_s"), cc.gains.kp_cop_per_s, 0.0, 100.0);
+  cc.gains.ki_cop_per_s2 = c.getDouble(k("controller.ki_cop_per_s2"), cc.gains.ki_cop_per_s2, 0.0, 1000.0);
+  cc.gains.kp_force_m_per_Ns = c.getDouble(k("controller.kp_force_mm_per_Ns"), 10.0, 0.0, 1000.0) * kMm;
+  cc.gains.ki_force_m_per_Ns2 = c.getDouble(k("controller.ki_force_mm_per_Ns2"), 0.0, 0.0, 10000.0) * kMm;
+  cc.gains.max_speed_m_s = c.getDouble(k("controller.max_tactile_speed_mm_s"), 30.0, 0.1, 500.0) * kMm;
+  cc.k_orient_per_s = c.getDouble(k("controller.k_orient_per_s"), cc.k_orient_per_s, 0.0, 100.0);
+  cc.k_roll_per_s = c.getDouble(k("controller.k_roll_per_s"), cc.k_roll_per_s, 0.0, 100.0);
+  cc.approach_speed_m_s = c.getDouble(k("controller.approach_speed_mm_s"), 5.0, 0.1, 100.0) * kMm;
+  cc.slide_tol_m = c.getDouble(k("controller.slide_tolerance_mm"), 0.3, 0.01, 10.0) * kMm;
+  cc.slide_settle_s = c.getDouble(k("controller.slide_settle_s"), cc.slide_settle_s, 0.0, 10.0);
+  cc.slide_timeout_s = c.getDouble(k("controller.slide_timeout_s"), cc.slide_timeout_s, 0.1, 1000.0);
+  cc.track_settle_s = c.getDouble(k("controller.track_settle_s"), cc.track_settle_s, 0.0, 100.0);
+  cc.force_limit_N = c.getDouble(k("controller.force_limit_N"), cc.force_limit_N, 0.1, 100.0);
+  cc.contact_lost_timeout_s =
+      c.getDouble(k("controller.contact_lost_timeout_s"), cc.contact_lost_timeout_s, 0.0, 10.0);
+  cc.sensor_stale_s = c.getDouble(k("controller.sensor_stale_ms"), 20.0, 0.1, 1000.0) * kMm;
+  cc.finger_dls.damping = c.getDouble(k("controller.dls_damping"), cc.finger_dls.damping, 0.0, 1.0);
+
+  // Motions (shared by the runs).
+  const double translation = c.getDouble(k("motion.translation_mm"), 50.0, 0.0, 300.0) * kMm;
+  const double rotation = c.getDouble(k("motion.rotation_deg"), 8.0, 0.0, 45.0) * kDeg;
+  const double peak_speed = c.getDouble(k("motion.peak_speed_mm_s"), 10.0, 0.1, 200.0) * kMm;
+  const double peak_rate = c.getDouble(k("motion.peak_rate_rad_s"), 0.05, 0.001, 2.0);
+  sc.motion_pause_s = c.getDouble(k("motion.pause_s"), 0.5, 0.0, 100.0);
+
+  // Calibration in the loop.
+  sc.calibrate = c.getBool(k("calibration.enabled"), false);
+  sc.samples_per_direction = static_cast<int>(c.getInt(k("calibration.samples_per_direction"), 10));
+  sc.heldout_period_s = c.getDouble(k("calibration.heldout_period_s"), 0.25, 0.004, 100.0);
+  sc.calibration_source = c.getString(k("calibration.source_run"), "");
+  sc.recalibrated_runs = splitList(c.getString(k("calibration.rerun"), ""));
+
+  for (const auto& name : run_names) {
+    RunSpec r;
+    r.name = name;
+    const std::string p = "run." + name + ".";
+    const std::string variant = c.getString(k(p + "variant"), "composite");
+    if (!control::parseVariant(variant.c_str(), r.variant)) {
+      throw host::ConfigError(c.origin(), 0, p + "variant", "must be feedback, feedforward or composite");
+    }
+    if (c.has(k(p + "slide"))) r.slide_targets_m = taxelList(c, p + "slide");
+    r.track_target_m = paperTaxel(8, 8);
+    if (c.has(k(p + "target"))) {
+      const auto t = taxelList(c, p + "target");
+      if (t.size() != 1) throw host::ConfigError(c.origin(), 0, p + "target", "expects one taxel (R, C)");
+      r.track_target_m = t[0];
+    }
+    for (const auto& m : splitList(c.getString(k(p + "track"), ""))) {
+      if (m == "hold") continue;
+      MotionSpec ms;
+      if (!control::parseMotionAxis(m.c_str(), ms.axis)) {
+        throw host::ConfigError(c.origin(), 0, p + "track",
+                                "unknown motion '" + m + "' (x, y, z, rx, ry, rz, hold)");
+      }
+      const bool rot = m[0] == 'r';
+      ms.amount = rot ? rotation : translation;
+      ms.peak_speed = rot ? peak_rate : peak_speed;
+      r.motions.push_back(ms);
+    }
+    r.track = c.has(p + "track");
+    r.release = c.getBool(k(p + "release"), true);
+    r.stop_on_contact_loss = c.getBool(k(p + "stop_on_contact_loss"), true);
+    r.collect_pairs = c.getBool(k(p + "collect_pairs"), false);
+    r.max_time_s = c.getDouble(k(p + "max_time_s"), 200.0, 0.1, 10000.0);
+    r.fault = c.getString(k(p + "fault"), "");
+    if (!r.fault.empty() && r.fault != "stall_sensor" && r.fault != "force_spike" && r.fault != "fri_drop" &&
+        r.fault != "fri_quality") {
+      throw host::ConfigError(c.origin(), 0, p + "fault", "unknown fault '" + r.fault + "'");
+    }
+    r.fault_time_s = c.getDouble(k(p + "fault_time_s"), -1.0);
+    sc.runs.push_back(r);
+  }
+  c.requireKnown(known);
+  return sc;
+}
+
+PairSample makePair(const Scenario& sc, double t_s, const Vector7d& q_palm, const Vector7d& q_finger,
+                    const control::TactileSample& tactile) {
+  PairSample p;
+  p.t_s = t_s;
+  p.q_palm_rad = q_palm;
+  p.q_finger_rad = q_finger;
+  p.p_s_cop_m = tactile.p_s_cop_m;
+  p.force_N = tactile.force_N;
+  const Eigen::Isometry3d X_pb_s = sc.world.palm_arm.forward(q_palm) * sc.world.X_pe_s;
+  p.p_pb_contact_m = X_pb_s * Eigen::Vector3d(tactile.p_s_cop_m.x(), tactile.p_s_cop_m.y(), 0.0);
+  const double depth = sc.world.foam.depthAt(tactile.force_N);
+  p.p_fb_contact_m =
+      sc.world.finger_arm.forward(q_finger) * Eigen::Vector3d(0, 0, sc.world.stick_length_m - depth);
+  return p;
+}
+
+RunResult runScenario(const Scenario& sc, const RunSpec& run, const Eigen::Isometry3d& X_pb_fb_model) {
+  const WorldConfig& wc = sc.world;
+  // Initial pose: the palm at its start pose; the finger "manually positioned" (truth) just off
+  // the palm, perpendicular, offset from the first target.
+  Vector7d q_palm0;
+  if (!solveWithSeeds(wc.palm_arm, sc.X_g_s_start * wc.X_pe_s.inverse(), q_palm0)) {
+    throw host::ConfigError(sc.origin, 0, "world.palm_position_m", "palm start pose is not reachable");
+  }
+  const Eigen::Vector2d first_target =
+      run.slide_targets_m.empty() ? run.track_target_m : run.slide_targets_m[0];
+  const Eigen::Vector2d start_xy = first_target + sc.finger_offset_m;
+  Eigen::Isometry3d X_fe_fc = Eigen::Isometry3d::Identity();
+  X_fe_fc.translation() = Eigen::Vector3d(0, 0, wc.stick_length_m);
+  X_fe_fc.linear() = Eigen::AngleAxisd(std::numbers::pi, Eigen::Vector3d::UnitX()).toRotationMatrix();
+  Eigen::Isometry3d X_g_fc0 = sc.X_g_s_start;
+  X_g_fc0.translation() = sc.X_g_s_start * Eigen::Vector3d(start_xy.x(), start_xy.y(), sc.finger_gap_m);
+  const Eigen::Isometry3d X_fb_fe0 = wc.X_pb_fb_true.inverse() * X_g_fc0 * X_fe_fc.inverse();
+  Vector7d q_finger0;
+  if (!solveWithSeeds(wc.finger_arm, X_fb_fe0, q_finger0)) {
+    throw host::ConfigError(sc.origin, 0, "world.base_distance_m", "finger start pose is not reachable");
+  }
+
+  control::Setup setup;
+  setup.palm_arm = wc.palm_arm;
+  setup.finger_arm = wc.finger_arm;
+  setup.X_pe_s = wc.X_pe_s;
+  setup.X_fe_fc = X_fe_fc;
+  setup.X_pb_fb = X_pb_fb_model;
+  setup.q_rest_palm_rad = q_palm0;
+  setup.q_rest_finger_rad = q_finger0;
+  control::ControllerConfig cc = sc.controller;
+  cc.variant = run.variant;
+  cc.stop_on_contact_loss = run.stop_on_contact_loss;
+  control::Plan plan;
+  plan.slide_count =
+      static_cast<int>(std::min<std::size_t>(run.slide_targets_m.size(), control::Plan::kMaxTargets));
+  for (int i = 0; i < plan.slide_count; ++i)
+    plan.slide_targets_m[static_cast<std::size_t>(i)] = run.slide_targets_m[static_cast<std::size_t>(i)];
+  plan.track_target_m = run.track_target_m;
+  plan.track = run.track;
+  plan.release = run.release;
+  for (const auto& m : run.motions) {
+    if (!plan.trajectory.addRoundTrip(m.axis, m.amount, m.peak_speed, sc.motion_pause_s)) {
+      throw host::ConfigError(sc.origin, 0, "run." + run.name + ".track", "too many motions");
+    }
+  }
+  control::SelfTouchController controller(setup, cc, plan);
+
+  World world(wc, q_palm0, q_finger0);
+  std::unique_ptr<TactileChannel> channel = makeChannel(sc);
+
+  RunResult result;
+  result.name = run.name;
+  result.variant = run.variant;
+  result.rows.reserve(static_cast<std::size_t>(run.max_time_s * sc.control_hz) + 16);
+
+  // Calibration sampling times (trajectory time): N per motion direction, evenly over its round trip.
+  std::vector<std::pair<double, int>> sample_times;
+  if (run.collect_pairs) {
+    for (int m = 0; m < plan.trajectory.motionCount(); ++m) {
+      double t0 = -1.0;
+      double dur = 0.0;
+      for (int i = 0; i < plan.trajectory.size(); ++i) {
+        if (plan.trajectory.segment(i).motion_index != m) continue;
+        if (t0 < 0.0) t0 = plan.trajectory.segmentStart(i);
+        dur = plan.trajectory.segmentStart(i) + plan.trajectory.segment(i).duration_s - t0;
+      }
+      for (int s = 0; s < sc.samples_per_direction; ++s) {
+        sample_times.emplace_back(t0 + (s + 0.5) * dur / sc.samples_per_direction, m);
+      }
+    }
+  }
+  std::size_t next_sample = 0;
+  double next_heldout = 0.0;
+
+  const double dt_ctrl = 1.0 / sc.control_hz;
+  const double dt_frame = 1.0 / sc.frame_hz;
+  long long k_ctrl = 0;
+  long long k_frame = 0;
+  double t = 0.0;
+  Vector7d palm_prev = q_palm0, palm_next = q_palm0, finger_prev = q_finger0, finger_next = q_finger0;
+  double cmd_t0 = 0.0;
+  double end_time = run.max_time_s;
+  bool fault_active = false;
+  const auto wall0 = std::chrono::steady_clock::now();
+  control::Phase last_phase = control::Phase::kApproach;
+
+  while (t < end_time) {
+    const double t_frame = static_cast<double>(k_frame) * dt_frame;
+    const double t_ctrl = static_cast<double>(k_ctrl) * dt_ctrl;
+    const double t_next = std::min(t_frame, t_ctrl);
+    if (t_next > t) {
+      const double a = std::clamp((t_next - cmd_t0) / dt_ctrl, 0.0, 1.0);  // KRC interpolation
+      world.setCommands(palm_prev + a * (palm_next - palm_prev),
+                        finger_prev + a * (finger_next - finger_prev));
+      world.advance(t_next - t);
+      t = t_next;
+    }
+    if (!fault_active && run.fault_time_s >= 0.0 && t >= run.fault_time_s) {
+      fault_active = true;
+      if (run.fault == "stall_sensor") channel->setStalled(true);
+      if (run.fault == "force_spike") {
+        // The palm is jolted 5 mm into the finger (a collision): its command jumps.
+        Eigen::Isometry3d X;
+        control::Matrix67d J;
+        wc.palm_arm.forward(palm_next, X, J);
+        const Eigen::Isometry3d X_g_s = X * wc.X_pe_s;
+        const control::Matrix67d Js = control::shiftJacobian(J, X.translation(), X_g_s.translation());
+        control::Twist dx = control::Twist::Zero();
+        dx.head<3>() = X_g_s.linear().col(2) * 5e-3;
+        control::DlsParams p;
+        p.velocity_fraction = 1e9;
+        p.null_gain_per_s = 0.0;
+        const Vector7d dq = control::resolveDls(Js, dx, palm_next, palm_next, wc.palm_arm, p, 1.0).qd_rad_s;
+        palm_prev += dq;
+        palm_next += dq;
+      }
+    }
+    if (t_frame <= t) {
+      channel->frame(t, world.contact());
+      ++k_frame;
+    }
+    if (t_ctrl <= t) {
+      ++k_ctrl;
+      control::State st;
+      st.time_s = t;
+      st.palm.q_msr_rad = world.palm().q();
+      st.palm.q_cmd_rad = palm_next;
+      st.finger.q_msr_rad = world.finger().q();
+      st.finger.q_cmd_rad = finger_next;
+      if (fault_active && run.fault == "fri_drop") st.finger.commanding = false;
+      if (fault_active && run.fault == "fri_quality") st.palm.quality = control::FriQuality::kBad;
+      st.tactile = channel->read(t);
+      const control::Command cmd = controller.step(st, control::Duration(dt_ctrl));
+      palm_prev = palm_next;
+      finger_prev = finger_next;
+      palm_next = cmd.palm_q_cmd_rad;
+      finger_next = cmd.finger_q_cmd_rad;
+      if (cmd.phase == control::Phase::kSafeStop || cmd.phase == control::Phase::kDone) {
+        palm_prev = palm_next;  // hold exactly (no interpolation towards anything)
+        finger_prev = finger_next;
+      }
+      cmd_t0 = t;
+
+      LogRow row;
+      row.t_s = t;
+      row.phase = cmd.phase;
+      row.contact = st.tactile.contact;
+      row.force_N = st.tactile.force_N;
+      row.force_error_N = cmd.force_error_N;
+      row.cop_error_m = cmd.cop_error_m;
+      const ContactTruth& truth = world.contact();
+      row.cop_true_error_m = cmd.cop_target_m - truth.p_s_contact_m;
+      row.true_force_N = truth.force_N;
+      row.motion_index = cmd.motion_index;
+      row.palm_moving = cmd.palm_moving;
+      const Eigen::Isometry3d X_g_s = world.X_g_s();
+      row.p_g_palm_m = X_g_s.translation();
+      row.r_g_palm_rad = control::logSO3(X_g_s.linear());
+      row.p_g_tip_m = world.X_g_fe() * world.p_fe_tipEnd();
+      row.p_g_tip_model_m = cmd.X_g_fc.translation();
+      result.rows.push_back(row);
+
+      if (cmd.phase == control::Phase::kTrack && result.metrics.approach_time_s < 0.0) {
+        result.metrics.approach_time_s = t;
+      }
+      // Calibration pairs.
+      if (cmd.phase == control::Phase::kTrack && st.tactile.contact) {
+        while (next_sample < sample_times.size() &&
+               cmd.trajectory_time_s >= sample_times[next_sample].first) {
+          PairSample p = makePair(sc, t, st.palm.q_msr_rad, st.finger.q_msr_rad, st.tactile);
+          p.motion_index = sample_times[next_sample].second;
+          result.pairs.push_back(p);
+          ++next_sample;
+        }
+        if (run.collect_pairs && cmd.trajectory_time_s >= 0.0 && t >= next_heldout) {
+          PairSample p = makePair(sc, t, st.palm.q_msr_rad, st.finger.q_msr_rad, st.tactile);
+          p.motion_index = cmd.motion_index;
+          p.heldout = true;
+          result.pairs.push_back(p);
+          next_heldout = t + sc.heldout_period_s;
+        }
+      }
+      if ((cmd.phase == control::Phase::kSafeStop || cmd.phase == control::Phase::kDone) &&
+          last_phase != cmd.phase) {
+        end_time = std::min(end_time, t + 0.2);  // watch the stop settle, then end the run
+      }
+      last_phase = cmd.phase;
+    }
+  }
+  const auto wall1 = std::chrono::steady_clock::now();
+
+  RunMetrics& m = result.metrics;
+  m.sim_time_s = t;
+  m.wall_time_s = std::chrono::duration<double>(wall1 - wall0).count();
+  m.final_phase = controller.phase();
+  m.stop_reason = controller.stopReason();
+  m.completed = controller.phase() == control::Phase::kDone;
+  double sum_cop2 = 0.0, sum_true2 = 0.0, sum_f2 = 0.0;
+  int n_cop = 0;
+  for (const auto& r : result.rows) {
+    if (r.phase != control::Phase::kTrack) continue;
+    ++m.track_samples;
+    sum_f2 += r.force_error_N * r.force_error_N;
+    m.force_max_N = std::max(m.force_max_N, std::abs(r.force_error_N));
+    sum_true2 += r.cop_true_error_m.squaredNorm() * 1e6;  // ground truth: defined with or without contact
+    if (!r.contact) {
+      m.contact_lost_s += dt_ctrl;
+      continue;
+    }
+    const double e = r.cop_error_m.norm() * 1e3;
+    sum_cop2 += e * e;
+    m.cop_max_mm = std::max(m.cop_max_mm, e);
+    ++n_cop;
+  }
+  if (m.track_samples > 0) m.force_rms_N = std::sqrt(sum_f2 / m.track_samples);
+  if (n_cop > 0) m.cop_rms_mm = std::sqrt(sum_cop2 / n_cop);
+  if (m.track_samples > 0) m.cop_true_rms_mm = std::sqrt(sum_true2 / m.track_samples);
+  return result;
+}
+
+void writeRunCsv(const std::string& path, const RunResult& run) {
+  std::string out;
+  out.reserve(run.rows.size() * 260 + 512);
+  out +=
+      "# selftouch sim run '" + run.name + "', variant " + control::toString(run.variant) +
+      (run.calibrated_model ? ", calibrated model" : ", nominal model") +
+      "; units: s, N, mm (COP), m and rad (poses, frame g = pb); cop_error = target - measured (frame s)\n";
+  out +=
+      "t_s,phase,phase_id,contact,force_N,force_error_N,cop_error_x_mm,cop_error_y_mm,cop_true_error_x_mm,"
+      "cop_true_error_y_mm,true_force_N,motion,palm_moving,palm_x_m,palm_y_m,palm_z_m,palm_rx_rad,palm_ry_"
+      "rad,"
+      "palm_rz_rad,tip_x_m,tip_y_m,tip_z_m,tip_model_x_m,tip_model_y_m,tip_model_z_m\n";
+  char buf[512];
+  for (const auto& r : run.rows) {
+    const int n = std::snprintf(
+        buf, sizeof buf,
+        "%.4f,%s,%d,%d,%.5f,%.5f,%.4f,%.4f,%.4f,%.4f,%.5f,%d,%d,%.6f,%.6f,%.6f,%.6f,%.6f,%.6f,%.6f,%.6f,%.6f,"
+        "%.6f,%.6f,%.6f\n",
+        r.t_s, control::toString(r.phase), static_cast<int>(r.phase), r.contact ? 1 : 0, r.force_N,
+        r.force_error_N, r.cop_error_m.x() * 1e3, r.cop_error_m.y() * 1e3, r.cop_true_error_m.x() * 1e3,
+        r.cop_true_error_m.y() * 1e3, r.true_force_N, r.motion_index, r.palm_moving ? 1 : 0, r.p_g_palm_m.x(),
+        r.p_g_palm_m.y(), r.p_g_palm_m.z(), r.r_g_palm_rad.x(), r.r_g_palm_rad.y(), r.r_g_palm_rad.z(),
+        r.p_g_tip_m.x(), r.p_g_tip_m.y(), r.p_g_tip_m.z(), r.p_g_tip_model_m.x(), r.p_g_tip_model_m.y(),
+        r.p_g_tip_model_m.z());
+    out.append(buf, static_cast<std::size_t>(n));
+  }
+  host::writeFileAtomically(path, out);
+}
+
+std::unique_ptr<TactileChannel> makeChannel(const Scenario& sc) {
+  if (sc.sensor == SensorModel::kIdeal) return std::make_unique<IdealTactileChannel>(sc.ideal_sensor);
+  throw host::ConfigError(sc.origin, 0, "sensor.model",
+                          "the firmware sensing path is not built in this tree (use sensor.model = ideal)");
+}
+
+}  // namespace selftouch::sim
