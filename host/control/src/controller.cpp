@@ -43,7 +43,8 @@ const char* toString(StopReason r) {
   return "?";
 }
 
-SelfTouchController::SelfTouchController(const Setup& setup, const ControllerConfig& config, const Plan& plan)
+SelfTouchController::SelfTouchController(const ControlSetup& setup, const ControllerConfig& config,
+                                         const Plan& plan)
     : setup_(setup), config_(config), plan_(plan), servo_(config.gains) {}
 
 void SelfTouchController::reset() {

@@ -167,6 +167,7 @@ std::string toJson(const ExperimentResult& res) {
     j.field("cop_rms_mm", m.cop_rms_mm);
     j.field("cop_max_mm", m.cop_max_mm);
     j.field("cop_true_rms_mm", m.cop_true_rms_mm);
+    j.field("cop_true_max_mm", m.cop_true_max_mm);
     j.field("force_rms_N", m.force_rms_N);
     j.field("force_max_N", m.force_max_N);
     j.field("contact_lost_s", m.contact_lost_s);

@@ -286,7 +286,7 @@ RunResult runScenario(const Scenario& sc, const RunSpec& run, const Eigen::Isome
     throw host::ConfigError(sc.origin, 0, "world.base_distance_m", "finger start pose is not reachable");
   }
 
-  control::Setup setup;
+  control::ControlSetup setup;
   setup.palm_arm = wc.palm_arm;
   setup.finger_arm = wc.finger_arm;
   setup.X_pe_s = wc.X_pe_s;
@@ -470,6 +470,7 @@ RunResult runScenario(const Scenario& sc, const RunSpec& run, const Eigen::Isome
     sum_f2 += r.force_error_N * r.force_error_N;
     m.force_max_N = std::max(m.force_max_N, std::abs(r.force_error_N));
     sum_true2 += r.cop_true_error_m.squaredNorm() * 1e6;  // ground truth: defined with or without contact
+    m.cop_true_max_mm = std::max(m.cop_true_max_mm, r.cop_true_error_m.norm() * 1e3);
     if (!r.contact) {
       m.contact_lost_s += dt_ctrl;
       continue;

@@ -38,7 +38,7 @@ const char* toString(StopReason r);
 enum class FriQuality : std::int8_t { kInvalid = -1, kUnacceptable = 0, kBad = 1, kOk = 2, kPerfect = 3 };
 
 /// Geometry the controller believes (the model): kinematics, tools and the nominal base transform.
-struct Setup {
+struct ControlSetup {
   ArmKinematics palm_arm = ArmKinematics::lwr4();
   ArmKinematics finger_arm = ArmKinematics::lwr4();
   Eigen::Isometry3d X_pe_s = Eigen::Isometry3d::Identity();   // sensor frame on the palm flange
@@ -131,7 +131,7 @@ struct Command {
 
 class SelfTouchController {
  public:
-  SelfTouchController(const Setup& setup, const ControllerConfig& config, const Plan& plan);
+  SelfTouchController(const ControlSetup& setup, const ControllerConfig& config, const Plan& plan);
 
   /// One control cycle. Real-time safe.
   Command step(const State& state, Duration dt);
@@ -144,7 +144,7 @@ class SelfTouchController {
 
   [[nodiscard]] Phase phase() const { return phase_; }
   [[nodiscard]] StopReason stopReason() const { return stop_reason_; }
-  [[nodiscard]] const Setup& setup() const { return setup_; }
+  [[nodiscard]] const ControlSetup& setup() const { return setup_; }
   [[nodiscard]] const ControllerConfig& config() const { return config_; }
   [[nodiscard]] const Plan& plan() const { return plan_; }
 
@@ -152,7 +152,7 @@ class SelfTouchController {
   void enter(Phase p, double t);
   StopReason checkSafety(const State& s, double dt);
 
-  Setup setup_;
+  ControlSetup setup_;
   ControllerConfig config_;
   Plan plan_;
   TactileServo servo_;

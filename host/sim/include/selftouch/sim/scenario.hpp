@@ -112,6 +112,7 @@ struct RunMetrics {
   double cop_rms_mm = 0.0;  // |target − measured COP| over tracking samples with contact
   double cop_max_mm = 0.0;
   double cop_true_rms_mm = 0.0;  // |target − true tip position| over all tracking samples (truth)
+  double cop_true_max_mm = 0.0;
   double force_rms_N = 0.0;
   double force_max_N = 0.0;
   double contact_lost_s = 0.0;  // time without contact during the tracking phase
