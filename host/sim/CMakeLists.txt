@@ -5,8 +5,15 @@ add_library(selftouch_host_sim STATIC
 add_library(selftouch::host_sim ALIAS selftouch_host_sim)
 target_include_directories(selftouch_host_sim PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(selftouch_host_sim PUBLIC selftouch::host_control selftouch::host_base)
-target_compile_definitions(selftouch_host_sim PRIVATE SELFTOUCH_SCENARIO_DIR="${CMAKE_SOURCE_DIR}/scenarios")
+target_compile_definitions(selftouch_host_sim PRIVATE SELFTOUCH_SCENARIO_DIR="${CMAKE_SOURCE_DIR}/scenarios"
+                                                   SELFTOUCH_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
 target_compile_options(selftouch_host_sim PRIVATE $<$<CONFIG:Debug>:-O1>)  # see host/control
 selftouch_project_target(selftouch_host_sim)
+# The real sensing path (frame simulator → firmware core → USB stream → wire decoder).
+if(TARGET selftouch::fw_sim)
+  target_sources(selftouch_host_sim PRIVATE src/firmware_channel.cpp)
+  target_link_libraries(selftouch_host_sim PUBLIC selftouch::fw_sim)
+  target_compile_definitions(selftouch_host_sim PRIVATE SELFTOUCH_SIM_FIRMWARE=1)
+endif()
 
-selftouch_add_cli_command(SOURCES src/sim_command.cpp LIBS selftouch::host_sim)
+selftouch_add_cli_command(SOURCES src/sim_command.cpp src/demo_command.cpp LIBS selftouch::host_sim)

@@ -150,6 +150,8 @@ std::string formatSummary(const ExperimentResult& res) {
   return out;
 }
 
+std::string plotTool() { return std::string(SELFTOUCH_SOURCE_DIR) + "/tools/plot-run"; }
+
 std::string toJson(const ExperimentResult& res) {
   host::JsonWriter j;
   j.beginObject();

@@ -11,6 +11,12 @@
 #include "selftouch/geometry/taxel.hpp"
 #include "selftouch/host/atomic_file.hpp"
 #include "selftouch/host/error.hpp"
+#if SELFTOUCH_SIM_FIRMWARE
+#include <map>
+#include <mutex>
+
+#include "selftouch/sim/firmware_channel.hpp"
+#endif
 
 #ifndef SELFTOUCH_SCENARIO_DIR
 #define SELFTOUCH_SCENARIO_DIR "scenarios"
@@ -517,6 +523,22 @@ void writeRunCsv(const std::string& path, const RunResult& run) {
 
 std::unique_ptr<TactileChannel> makeChannel(const Scenario& sc) {
   if (sc.sensor == SensorModel::kIdeal) return std::make_unique<IdealTactileChannel>(sc.ideal_sensor);
+#if SELFTOUCH_SIM_FIRMWARE
+  static std::mutex mutex;
+  static std::map<std::pair<std::uint64_t, double>, std::shared_ptr<const FirmwareSensorSetup>> cache;
+  FirmwareSensorOptions o;
+  o.sensor_seed = sc.seed;
+  o.noise_seed = sc.seed + 1;
+  o.tip_radius_mm = sc.world.tip_radius_m * 1e3;
+  std::shared_ptr<const FirmwareSensorSetup> setup;
+  {
+    const std::lock_guard<std::mutex> lock(mutex);
+    auto& entry = cache[{o.sensor_seed, o.tip_radius_mm}];
+    if (!entry) entry = makeFirmwareSensorSetup(o);
+    setup = entry;
+  }
+  return std::make_unique<FirmwareTactileChannel>(setup);
+#endif
   throw host::ConfigError(sc.origin, 0, "sensor.model",
                           "the firmware sensing path is not built in this tree (use sensor.model = ideal)");
 }

@@ -53,5 +53,7 @@ struct ExperimentResult {
 ExperimentResult runExperiment(const ExperimentOptions& options);
 std::string formatSummary(const ExperimentResult& result);
 std::string toJson(const ExperimentResult& result);
+/// tools/plot-run of the source tree this binary was built from.
+std::string plotTool();
 
 }  // namespace selftouch::sim
