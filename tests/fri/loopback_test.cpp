@@ -368,13 +368,13 @@ TEST(FriLoopback, SilentKrcTimesOutIntoSafeStopAndRecovers) {
 
 TEST(FriLoopback, QualityBelowMinimumStopsCommanding) {
   RigOptions o;
-  o.min_quality = FriQuality::kPerfect;
-  o.start_quality = FriQuality::kPerfect;
+  o.min_quality = FriQuality::kOk;  // (PERFECT would be at the mercy of a loaded test machine)
   Rig rig(o);
   rig.enterCommandMode(4.0);
-  rig.krc->setCmdLoss(0.06);  // quality OK, not PERFECT
+  rig.krc->setCmdLoss(0.15);  // ~15 % misses: quality BAD; the KRC itself only gives up at UNACCEPTABLE
   ASSERT_TRUE(rig.client->waitForMode(ClientMode::kSafeStop, 3.0));
-  EXPECT_EQ(rig.client->status().safe_stop_reason, SafeStopReason::kQualityDrop);
+  EXPECT_EQ(rig.client->status().safe_stop_reason, SafeStopReason::kQualityDrop)
+      << toString(rig.client->status().safe_stop_reason);
   EXPECT_TRUE(rig.krc->waitForState(FriState::kMonitor, 1.0));  // friStop on the withdrawn request
 }
 
