@@ -222,9 +222,12 @@ ClientStatus FriClient::status() const {
 void FriClient::enterSafeStop(SafeStopReason reason) {
   Impl& m = *impl_;
   want_command_.store(false);
-  mode_.store(ClientMode::kSafeStop, std::memory_order_release);
   m.status.mode = ClientMode::kSafeStop;
   m.status.safe_stop_reason = reason;
+  m.status.command_mode_requested = false;
+  status_.store(m.status);  // before mode_: whoever sees kSafeStop also sees why
+  stats_.store(m.st);
+  mode_.store(ClientMode::kSafeStop, std::memory_order_release);
 }
 
 void FriClient::run() {
