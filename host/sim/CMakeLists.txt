@@ -9,8 +9,10 @@ target_compile_definitions(selftouch_host_sim PRIVATE SELFTOUCH_SCENARIO_DIR="${
                                                    SELFTOUCH_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
 target_compile_options(selftouch_host_sim PRIVATE $<$<CONFIG:Debug>:-O1>)  # see host/control
 selftouch_project_target(selftouch_host_sim)
-# The real sensing path (frame simulator → firmware core → USB stream → wire decoder).
-if(TARGET selftouch::fw_sim)
+# The real sensing path (frame simulator → firmware core → USB stream → wire decoder). Opt-in until it
+# has been exercised against fw_sim in main (then: default ON and sensor.model = firmware in paper.ini).
+option(SELFTOUCH_SIM_FIRMWARE "Closed-loop simulation through the firmware core (needs fw_sim)" OFF)
+if(SELFTOUCH_SIM_FIRMWARE AND TARGET selftouch::fw_sim)
   target_sources(selftouch_host_sim PRIVATE src/firmware_channel.cpp)
   target_link_libraries(selftouch_host_sim PUBLIC selftouch::fw_sim)
   target_compile_definitions(selftouch_host_sim PRIVATE SELFTOUCH_SIM_FIRMWARE=1)
