@@ -8,6 +8,7 @@
 
 #include <cstdint>
 
+#include "selftouch/board/timing_plan.hpp"
 #include "selftouch/status.hpp"
 
 namespace selftouch::board::clock {
@@ -30,6 +31,12 @@ static_assert(kVcoHz >= 100'000'000 && kVcoHz <= 432'000'000);
 static_assert(kSysclkHz == 168'000'000);
 static_assert(kPll48Hz == 48'000'000, "USB OTG FS needs exactly 48 MHz");
 static_assert(kApb1Hz <= 42'000'000 && kApb2Hz <= 84'000'000);
+
+// The dividers above are the ones the constexpr search of timing_plan.hpp derives.
+static_assert(kPllM == plan::kClock.pll_m && kPllN == plan::kClock.pll_n && kPllP == plan::kClock.pll_p &&
+              kPllQ == plan::kClock.pll_q && kApb1Hz == plan::kClock.apb1Hz() &&
+              kApb2Hz == plan::kClock.apb2Hz());
+static_assert(kFlashWaitStates == plan::flashWaitStates(kSysclkHz));
 
 /// Iterations each ready-bit wait may spin before giving up (≫ HSE start-up time on silicon).
 inline constexpr std::uint32_t kReadyTimeoutIterations = 50'000;
