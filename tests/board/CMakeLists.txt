@@ -2,3 +2,11 @@
 # host (unit), the tools/flash command lines (unit), and the real firmware image on QEMU (qemu).
 selftouch_add_test(test_board_plan SOURCES timing_plan_test.cpp LIBS selftouch::common LABELS unit)
 target_include_directories(test_board_plan PRIVATE ${CMAKE_SOURCE_DIR}/firmware/board/stm32f405/include)
+
+add_test(NAME board.flash_dry_run COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/flash_dry_run.sh ${CMAKE_SOURCE_DIR}/tools/flash)
+set_tests_properties(board.flash_dry_run PROPERTIES LABELS unit TIMEOUT 30)
+
+# The image is built by the fw-stm32f405 preset (tools/check builds it before the host presets).
+add_test(NAME qemu.board_smoke
+  COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/qemu_smoke.sh ${CMAKE_SOURCE_DIR}/build/fw-stm32f405/bin/selftouch-fw-qemu-smoke.elf)
+set_tests_properties(qemu.board_smoke PROPERTIES LABELS qemu TIMEOUT 60)

@@ -6,7 +6,7 @@
 
 set(SELFTOUCH_STM32F405_LD ${CMAKE_CURRENT_SOURCE_DIR}/stm32f405.ld CACHE INTERNAL "")
 
-add_library(selftouch_fw_board STATIC src/clock.cpp src/systick.cpp src/semihosting.cpp src/bench.cpp)
+add_library(selftouch_fw_board STATIC src/clock.cpp src/systick.cpp src/semihosting.cpp src/bench.cpp src/drivers.cpp)
 add_library(selftouch::fw_board ALIAS selftouch_fw_board)
 target_include_directories(selftouch_fw_board PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(selftouch_fw_board PUBLIC selftouch::common PRIVATE selftouch::freestanding)
@@ -32,3 +32,20 @@ selftouch_add_fw_image(selftouch-fw-kernel-bench
   SOURCES images/kernel_bench_main.cpp ${CMAKE_SOURCE_DIR}/tests/qemu/shared/kernel_golden.cpp
   LIBS selftouch::common)
 target_include_directories(selftouch-fw-kernel-bench PRIVATE ${CMAKE_SOURCE_DIR}/tests/qemu/shared)
+
+# The firmware image (silicon: DMA capture, never returns) + raw binary for the flash tools, and
+# the same sources as a QEMU smoke image (software capture; tests/board, label qemu).
+selftouch_add_fw_image(selftouch-fw SOURCES images/fw_main.cpp)
+selftouch_add_fw_image(selftouch-fw-qemu-smoke SOURCES images/fw_main.cpp)
+target_compile_definitions(selftouch-fw-qemu-smoke PRIVATE SELFTOUCH_FW_QEMU_SMOKE=1)
+add_custom_command(TARGET selftouch-fw POST_BUILD
+  COMMAND ${CMAKE_OBJCOPY} -O binary $<TARGET_FILE:selftouch-fw> $<TARGET_FILE_DIR:selftouch-fw>/selftouch-fw.bin
+  COMMENT "selftouch-fw.bin")
+
+# Flashing with standard tools (docs/flashing.md); never run by tests.
+foreach(route dfu openocd stlink)
+  add_custom_target(flash-${route}
+    COMMAND ${CMAKE_SOURCE_DIR}/tools/flash ${route} --bin $<TARGET_FILE_DIR:selftouch-fw>/selftouch-fw.bin
+            --elf $<TARGET_FILE:selftouch-fw>
+    DEPENDS selftouch-fw USES_TERMINAL VERBATIM)
+endforeach()

@@ -72,7 +72,15 @@ SECTIONS
     _ebss = .;
   } > RAM
 
-  ASSERT(_ebss + _min_stack_size <= _estack, "RAM overflow: .data + .bss leave less than 16 KiB of stack")
+  /* Kept across a reset (the bootloader-entry magic word): neither loaded nor zeroed. */
+  .noinit (NOLOAD) : ALIGN(4)
+  {
+    *(.noinit .noinit.*)
+    . = ALIGN(4);
+    _enoinit = .;
+  } > RAM
+
+  ASSERT(_enoinit + _min_stack_size <= _estack, "RAM overflow: .data + .bss leave less than 16 KiB of stack")
 
   /DISCARD/ : { *(.note.GNU-stack) *(.gnu_debuglink) }
 }
