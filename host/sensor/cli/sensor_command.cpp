@@ -68,6 +68,8 @@ double parseSeconds(const app::Args& args, const char* name, double fallback) {
 void writeStats(JsonWriter& j, const SensorStats& s) {
   j.key("frames").value(static_cast<std::int64_t>(s.features.messages));
   j.key("lost").value(static_cast<std::int64_t>(s.features.lost));
+  j.key("gaps").value(static_cast<std::int64_t>(s.features.gaps));
+  j.key("last_gap_sequence").value(static_cast<std::int64_t>(s.features.last_gap_sequence));
   j.key("first_sequence").value(static_cast<std::int64_t>(s.features.first_sequence));
   j.key("last_sequence").value(static_cast<std::int64_t>(s.features.last_sequence));
   j.key("rate_hz").value(s.features.rateHz());
@@ -228,7 +230,7 @@ std::string verifyAgainst(const std::string& reference_uri, const std::map<std::
 }
 
 int runStream(const std::string& uri, const app::Args& args, bool record) {
-  const long long frames_wanted = parseCount(args, "frames", record ? 0 : 1000);
+  const long long frames_wanted = parseCount(args, "frames", record || isReplay(uri) ? 0 : 1000);
   const double duration_s = parseSeconds(args, "duration", 0);
   const double timeout_s = parseSeconds(args, "timeout", 60);
   const long long print_every = parseCount(args, "print-every", 0);
@@ -306,16 +308,15 @@ int runStream(const std::string& uri, const app::Args& args, bool record) {
                   l.sample.header.sequence, static_cast<unsigned long long>(l.sample.header.device_time_us),
                   l.sample.features.pressure, l.sample.features.cop_x_um, l.sample.features.cop_y_um,
                   l.sample.features.region_count, l.sample.features.flags);
+      std::fflush(stdout);  // progress must be visible while streaming, also into a file or pipe
     }
     const bool frames_reached = frames_wanted > 0 && frames >= static_cast<std::uint64_t>(frames_wanted);
     const bool duration_reached = duration_s > 0 && elapsed() >= duration_s;
     const bool reconnects_reached = s.link.reconnects >= static_cast<std::uint64_t>(reconnects_wanted);
-    if ((frames_reached || duration_reached || (frames_wanted == 0 && duration_s == 0)) &&
-        reconnects_reached && tare_done && raw_done) {
-      break;
-    }
+    if ((frames_reached || duration_reached) && reconnects_reached && tare_done && raw_done) break;
     if (s.ended) {
-      if (!isReplay(uri)) failure = "the stream ended early";
+      // Without --frames/--duration a finite source (a replay, sim://?frames=N) runs to its end.
+      if (frames_wanted > 0 || duration_s > 0 || !reconnects_reached) failure = "the stream ended early";
       break;
     }
     if (elapsed() > timeout_s) {
