@@ -7,3 +7,6 @@ selftouch_add_test(test_control_no_malloc
   SOURCES no_malloc_test.cpp
   LIBS selftouch::host_control
   LABELS unit)
+# Eigen's malloc check is an eigen_assert: keep it armed in release builds too (NDEBUG would compile
+# it out and the positive control would fail). The counting operator new covers the library code.
+target_compile_options(test_control_no_malloc PRIVATE -UNDEBUG)
