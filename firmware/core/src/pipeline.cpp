@@ -69,7 +69,12 @@ void Pipeline::condition(const geometry::TaxelFrame& raw) {
 
 void Pipeline::process(const geometry::TaxelFrame& raw, PipelineOutput& out) {
   condition(raw);
-  baseline_.update(v_, last_contact_);
+  LoadedLines loaded;
+  if (last_contact_ && loadedLines(cal_, config_.threshold, config_.baseline.guard_taxels, loaded)) {
+    baseline_.update(v_, loaded);  // contact: common-mode drift compensation
+  } else {
+    baseline_.update(v_, last_contact_);
+  }
   out.baseline_valid = baseline_.valid() && !baseline_.taring();
   if (!out.baseline_valid) {
     out.features = {};

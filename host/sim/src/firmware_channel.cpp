@@ -2,9 +2,11 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 
 #include "selftouch/fwsim/calibrator.hpp"
 #include "selftouch/geometry/taxel.hpp"
+#include "selftouch/host/error.hpp"
 
 namespace selftouch::sim {
 namespace {
@@ -19,14 +21,40 @@ fwsim::FilRigConfig rigConfig(const FirmwareSensorSetup& s) {
 
 }  // namespace
 
-double FirmwareSensorSetup::forceFromPressure(double pressure) const {
-  if (pressure <= 0.0 || pressure_to_force.size() < 2) return 0.0;
-  const auto& t = pressure_to_force;
-  std::size_t i = 1;
-  while (i + 1 < t.size() && pressure > t[i].first) ++i;
-  const auto& a = t[i - 1];
-  const auto& b = t[i];
-  const double f = a.second + (pressure - a.first) * (b.second - a.second) / (b.first - a.first);
+double ForceTable::phaseMm(double coordinate_mm) {
+  const double pitch = geometry::kPitchUm / 1000.0;
+  // Taxel centres sit at odd multiples of pitch/2 (an even number of taxels per side).
+  const double cells = coordinate_mm / pitch - 0.5;  // 0 at every taxel centre
+  return (cells - std::round(cells)) * pitch;
+}
+
+double ForceTable::force(double p, double cop_x_m, double cop_y_m) const {
+  if (p <= 0.0 || forces_N.size() < 2) return 0.0;
+  const auto grid = [](double phase_mm, int& i0, double& a) {
+    const double f = std::clamp(phase_mm / kPhaseStepMm + (kPhases - 1) / 2.0, 0.0, kPhases - 1.0);
+    i0 = std::min(static_cast<int>(f), kPhases - 2);
+    a = f - i0;
+  };
+  int ix = 0, iy = 0;
+  double ax = 0.0, ay = 0.0;
+  grid(phaseMm(cop_x_m * 1e3), ix, ax);
+  grid(phaseMm(cop_y_m * 1e3), iy, ay);
+  const auto at = [&](std::size_t level) {
+    const PhaseGrid& g = pressure[level];
+    const auto v = [&](int x, int y) { return g[static_cast<std::size_t>(y * kPhases + x)]; };
+    return (1 - ay) * ((1 - ax) * v(ix, iy) + ax * v(ix + 1, iy)) +
+           ay * ((1 - ax) * v(ix, iy + 1) + ax * v(ix + 1, iy + 1));
+  };
+  double p_lo = 0.0;
+  std::size_t k = 1;
+  double p_hi = at(1);
+  while (k + 1 < forces_N.size() && p > p_hi) {
+    ++k;
+    p_lo = p_hi;
+    p_hi = at(k);
+  }
+  if (p_hi <= p_lo) return forces_N[k];
+  const double f = forces_N[k - 1] + (p - p_lo) * (forces_N[k] - forces_N[k - 1]) / (p_hi - p_lo);
   return std::max(0.0, f);
 }
 
@@ -41,24 +69,31 @@ std::shared_ptr<const FirmwareSensorSetup> makeFirmwareSensorSetup(const Firmwar
   proc.tip_radius_mm = options.tip_radius_mm;
   s->calibration = fwsim::calibrate(sensor, fw::PipelineConfig{}, proc);
 
-  // Force table: the probe pressed at known forces on a 3×3 grid of sub-taxel positions around the
-  // tracking target (paper taxel (8,8)), mean streamed pressure per force.
+  // Force table: the calibrated array streams through the firmware; the probe presses at known
+  // forces on the phase grid of the cell of paper taxel (8,8) (the tracking target); mean streamed
+  // pressure per (force, phase).
   fwsim::FilRig rig(rigConfig(*s));
   rig.sensor().reseedNoise(options.noise_seed ^ 0xF0CE);
   for (int i = 0; i < 64; ++i) rig.stepNoContact();  // power-on tare
   const int t = geometry::fromPaperIndex(8);
   const double xc = geometry::taxelCentreXUm(t) / 1000.0;
   const double yc = geometry::taxelCentreYUm(t) / 1000.0;
-  s->pressure_to_force.emplace_back(0.0, 0.0);
-  for (const double force :
-       {0.05, 0.1, 0.2, 0.35, 0.5, 0.7, 0.85, 1.0, 1.15, 1.3, 1.6, 2.0, 2.5, 3.0, 4.0, 6.0}) {
-    double sum = 0.0;
-    int n = 0;
-    for (int gx = -1; gx <= 1; ++gx) {
-      for (int gy = -1; gy <= 1; ++gy) {
-        const fwsim::Probe p{xc + 1.6 * gx, yc + 1.6 * gy, force, options.tip_radius_mm};
-        for (int k = 0; k < 6; ++k) rig.step(p);  // settle
-        for (int k = 0; k < 16; ++k) {
+  ForceTable& table = s->force_table;
+  table.forces_N.push_back(0.0);
+  table.pressure.push_back(ForceTable::PhaseGrid{});
+  constexpr int kHalf = (ForceTable::kPhases - 1) / 2;
+  for (const double force : {0.05, 0.1, 0.2, 0.35, 0.5, 0.65, 0.8, 0.9, 1.0, 1.1, 1.2, 1.4, 1.7, 2.0, 2.5, 3.0,
+                             4.0, 6.0}) {
+    ForceTable::PhaseGrid level{};
+    bool complete = true;
+    for (int iy = 0; iy < ForceTable::kPhases && complete; ++iy) {
+      for (int ix = 0; ix < ForceTable::kPhases && complete; ++ix) {
+        const fwsim::Probe p{xc + (ix - kHalf) * ForceTable::kPhaseStepMm,
+                             yc + (iy - kHalf) * ForceTable::kPhaseStepMm, force, options.tip_radius_mm};
+        for (int k = 0; k < 4; ++k) rig.step(p);  // settle (the pipeline has no memory of position)
+        double sum = 0.0;
+        int n = 0;
+        for (int k = 0; k < 12; ++k) {
           rig.step(p);
           const auto& f = rig.host().features;
           if (f && f->hasContact()) {
@@ -66,13 +101,19 @@ std::shared_ptr<const FirmwareSensorSetup> makeFirmwareSensorSetup(const Firmwar
             ++n;
           }
         }
+        if (n < 6) complete = false;  // below the noise threshold somewhere: not usable
+        level[static_cast<std::size_t>(iy * ForceTable::kPhases + ix)] = n > 0 ? sum / n : 0.0;
       }
     }
-    for (int k = 0; k < 20; ++k) rig.stepNoContact();
-    if (n == 0) continue;
-    const double mean = sum / n;
-    if (mean > s->pressure_to_force.back().first) s->pressure_to_force.emplace_back(mean, force);
+    for (int k = 0; k < 20; ++k) rig.stepNoContact();  // lift off; the baseline may track
+    if (!complete) continue;
+    bool increasing = true;  // p(F) must be monotone at every phase for the inversion
+    for (std::size_t i = 0; i < level.size(); ++i) increasing = increasing && level[i] > table.pressure.back()[i];
+    if (!increasing) continue;
+    table.forces_N.push_back(force);
+    table.pressure.push_back(level);
   }
+  if (table.forces_N.size() < 4) throw host::Error("firmware sensor set-up: the force table has fewer than 3 levels");
   s->setup_wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return s;
 }
@@ -98,7 +139,9 @@ void FirmwareTactileChannel::frame(double t_s, const ContactTruth& truth) {
   if (!f) return;
   const bool contact = f->hasContact();
   averager_.add(t_s, contact, Eigen::Vector2d(f->cop_x_um * 1e-6, f->cop_y_um * 1e-6),
-                contact ? setup_->forceFromPressure(static_cast<double>(f->pressure)) : 0.0);
+                contact ? setup_->force_table.force(static_cast<double>(f->pressure), f->cop_x_um * 1e-6,
+                                                       f->cop_y_um * 1e-6)
+                        : 0.0);
 }
 
 }  // namespace selftouch::sim

@@ -4,10 +4,11 @@
 // (fw::Device: baseline/tare, calibration, feature kernel, sub-taxel COP correction, USB stream
 // scheduler) → the USB stream bytes → the host wire decoder (wire::StreamDecoder), all inside
 // fwsim::FilRig. The decoded ContactFeatures are converted to SI: COP µm → m, pressure counts → N
-// through a force table measured on the same rig (a host-side sensor calibration, like pressing a
-// force gauge on the real array).
+// through a force table measured on the same rig (ForceTable: a host-side sensor calibration, like
+// pressing a force gauge on the real array).
 #pragma once
 
+#include <array>
 #include <cstdint>
 #include <memory>
 #include <utility>
@@ -25,16 +26,32 @@ struct FirmwareSensorOptions {
   double tip_radius_mm = 1.0;
 };
 
+/// The host's force calibration of the array (like pressing a force gauge on the real sensor): the
+/// streamed total pressure p of Eq. 1 per known normal force, measured on a grid of sub-taxel
+/// positions because p depends on where within its taxel the tip presses (load on the electrode
+/// gaps is lost: ±25 % across a cell for the 2 mm probe). force() interpolates the grid bilinearly
+/// at the measured COP's position within its taxel and inverts the monotone p(F) at that point.
+struct ForceTable {
+  static constexpr int kPhases = 9;  // grid over one 5 mm cell: phase (i − 4) · 0.625 mm
+  static constexpr double kPhaseStepMm = 0.625;
+  using PhaseGrid = std::array<double, static_cast<std::size_t>(kPhases * kPhases)>;  // [iy · kPhases + ix]
+  std::vector<double> forces_N;     // ascending, forces_N[0] = 0 (pressure 0)
+  std::vector<PhaseGrid> pressure;  // mean streamed pressure per force level (same length)
+
+  /// Normal force (N) for a streamed pressure at a COP (frame s, m); 0 for pressure ≤ 0; the end
+  /// segment extrapolates above the largest calibrated force.
+  [[nodiscard]] double force(double pressure, double cop_x_m, double cop_y_m) const;
+  /// The phase of a coordinate within its taxel cell, mm in [−2.5, 2.5].
+  [[nodiscard]] static double phaseMm(double coordinate_mm);
+};
+
 /// Set-up shared by every run of an experiment: the firmware calibration blob from the documented
-/// procedure (fwsim::calibrate) and the host's pressure → force table.
+/// procedure (fwsim::calibrate) and the host's force table, measured on the array once.
 struct FirmwareSensorSetup {
   FirmwareSensorOptions options;
   fw::Calibration calibration{};
-  std::vector<std::pair<double, double>> pressure_to_force;  // (mean pressure counts, N), ascending
+  ForceTable force_table;
   double setup_wall_s = 0.0;
-
-  /// Piecewise-linear, extrapolated with the end segments; 0 for pressure ≤ 0.
-  [[nodiscard]] double forceFromPressure(double pressure) const;
 };
 
 /// Runs the calibration procedure on a simulated array (slow: seconds). Cached per options by
