@@ -1,21 +1,15 @@
 # selftouch::host_sim — the closed-loop self-touch world (two arms, contact mechanics, sensing path)
-# and the scenario runner behind `selftouch sim`.
+# and the scenario runner behind `selftouch sim`. The sensing path runs the real firmware core (fw_sim).
 add_library(selftouch_host_sim STATIC
-  src/world.cpp src/tactile_channel.cpp src/scenario.cpp src/experiment.cpp src/calibration_step.cpp)
+  src/world.cpp src/tactile_channel.cpp src/firmware_channel.cpp src/scenario.cpp src/experiment.cpp
+  src/calibration_step.cpp)
 add_library(selftouch::host_sim ALIAS selftouch_host_sim)
 target_include_directories(selftouch_host_sim PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(selftouch_host_sim PUBLIC selftouch::host_control selftouch::host_base)
+target_link_libraries(selftouch_host_sim PUBLIC selftouch::host_control selftouch::host_calib selftouch::host_base
+                                                 selftouch::fw_sim)
 target_compile_definitions(selftouch_host_sim PRIVATE SELFTOUCH_SCENARIO_DIR="${CMAKE_SOURCE_DIR}/scenarios"
                                                    SELFTOUCH_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
 target_compile_options(selftouch_host_sim PRIVATE $<$<CONFIG:Debug>:-O1>)  # see host/control
 selftouch_project_target(selftouch_host_sim)
-# The real sensing path (frame simulator → firmware core → USB stream → wire decoder). Opt-in until it
-# has been exercised against fw_sim in main (then: default ON and sensor.model = firmware in paper.ini).
-option(SELFTOUCH_SIM_FIRMWARE "Closed-loop simulation through the firmware core (needs fw_sim)" OFF)
-if(SELFTOUCH_SIM_FIRMWARE AND TARGET selftouch::fw_sim)
-  target_sources(selftouch_host_sim PRIVATE src/firmware_channel.cpp)
-  target_link_libraries(selftouch_host_sim PUBLIC selftouch::fw_sim)
-  target_compile_definitions(selftouch_host_sim PRIVATE SELFTOUCH_SIM_FIRMWARE=1)
-endif()
 
 selftouch_add_cli_command(SOURCES src/sim_command.cpp src/demo_command.cpp LIBS selftouch::host_sim)

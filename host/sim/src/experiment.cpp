@@ -1,5 +1,6 @@
 #include "selftouch/sim/experiment.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -69,24 +70,29 @@ ExperimentResult runExperiment(const ExperimentOptions& opt) {
     res.runs.push_back(std::move(r));
   };
 
-  std::vector<PairSample> fit_pairs;
-  std::vector<PairSample> heldout_pairs;
+  std::vector<calib::ContactPair> fit_pairs;
+  std::vector<calib::ContactPair> heldout_pairs;
+  std::vector<calib::ContactPair> continuous_pairs;
+  bool sources_ran = false;
   for (const auto& run : sc.runs) {
     if (!only.empty() && only.count(run.name) == 0) continue;
     RunResult r = runScenario(sc, run, sc.X_pb_fb_nominal);
-    for (const auto& p : r.pairs) {
-      // Fit on the source run's sampled pairs; every continuous sample of any run is held out.
-      if (p.heldout) {
-        heldout_pairs.push_back(p);
-      } else if (run.name == sc.calibration_source) {
-        fit_pairs.push_back(p);
-      }
+    if (std::find(sc.calibration_sources.begin(), sc.calibration_sources.end(), run.name) !=
+        sc.calibration_sources.end()) {
+      sources_ran = true;
     }
+    // Fit on the source runs' sampled pairs (pooled); every continuous sample of any run is held out.
+    if (std::find(sc.calibration_sources.begin(), sc.calibration_sources.end(), run.name) !=
+        sc.calibration_sources.end()) {
+      fit_pairs.insert(fit_pairs.end(), r.pairs.begin(), r.pairs.end());
+    }
+    if (run.name == sc.continuous_source) continuous_pairs = r.pairs;
+    heldout_pairs.insert(heldout_pairs.end(), r.heldout.begin(), r.heldout.end());
     record(std::move(r));
   }
 
-  if (sc.calibrate && !fit_pairs.empty()) {
-    CalibrationOutcome cal = calibrateBase(sc, fit_pairs, heldout_pairs, opt.out_dir);
+  if (sc.calibrate && sources_ran) {  // calibrateBase names the problem if too few pairs came back
+    CalibrationOutcome cal = calibrateBase(sc, fit_pairs, heldout_pairs, continuous_pairs, opt.out_dir);
     for (const auto& name : sc.recalibrated_runs) {
       for (const auto& run : sc.runs) {
         if (run.name != name || (!only.empty() && only.count(run.name) == 0)) continue;
@@ -196,6 +202,19 @@ std::string toJson(const ExperimentResult& res) {
     j.field("fit_rms_after_mm", c.fit_rms_after_mm);
     j.field("heldout_rms_before_mm", c.heldout_rms_before_mm);
     j.field("heldout_rms_after_mm", c.heldout_rms_after_mm);
+    j.field("pairs_csv", c.pairs_csv);
+    j.field("errors_csv", c.errors_csv);
+    if (c.continuous_n_pairs > 0) {
+      j.key("continuous_run").beginObject();
+      j.field("run", c.continuous_source);
+      j.field("n_pairs", c.continuous_n_pairs);
+      j.field("translation_error_mm", c.continuous_translation_error_mm);
+      j.field("rotation_error_deg", c.continuous_rotation_error_deg);
+      j.endObject();
+    }
+    j.key("fit").beginObject();
+    calib::writeReportFields(j, c.report, c.report_loss);
+    j.endObject();
     j.endObject();
   }
   j.field("ok", res.ok);

@@ -4,6 +4,8 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <map>
+#include <mutex>
 #include <numbers>
 #include <set>
 #include <sstream>
@@ -11,12 +13,7 @@
 #include "selftouch/geometry/taxel.hpp"
 #include "selftouch/host/atomic_file.hpp"
 #include "selftouch/host/error.hpp"
-#if SELFTOUCH_SIM_FIRMWARE
-#include <map>
-#include <mutex>
-
 #include "selftouch/sim/firmware_channel.hpp"
-#endif
 
 #ifndef SELFTOUCH_SCENARIO_DIR
 #define SELFTOUCH_SCENARIO_DIR "scenarios"
@@ -207,7 +204,8 @@ Scenario loadScenario(const host::Config& c) {
   sc.calibrate = c.getBool(k("calibration.enabled"), false);
   sc.samples_per_direction = static_cast<int>(c.getInt(k("calibration.samples_per_direction"), 10));
   sc.heldout_period_s = c.getDouble(k("calibration.heldout_period_s"), 0.25, 0.004, 100.0);
-  sc.calibration_source = c.getString(k("calibration.source_run"), "");
+  sc.calibration_sources = splitList(c.getString(k("calibration.source_runs"), ""));
+  sc.continuous_source = c.getString(k("calibration.continuous_run"), "");
   sc.recalibrated_runs = splitList(c.getString(k("calibration.rerun"), ""));
 
   for (const auto& name : run_names) {
@@ -254,12 +252,15 @@ Scenario loadScenario(const host::Config& c) {
   return sc;
 }
 
-PairSample makePair(const Scenario& sc, double t_s, const Vector7d& q_palm, const Vector7d& q_finger,
-                    const control::TactileSample& tactile) {
-  PairSample p;
+calib::ContactPair makePair(const Scenario& sc, double t_s, const Vector7d& q_palm, const Vector7d& q_finger,
+                            const control::TactileSample& tactile, std::string phase) {
+  calib::ContactPair p;
   p.t_s = t_s;
-  p.q_palm_rad = q_palm;
-  p.q_finger_rad = q_finger;
+  p.phase = std::move(phase);
+  for (int i = 0; i < control::kArmDof; ++i) {
+    p.q_palm_rad[static_cast<std::size_t>(i)] = q_palm[i];
+    p.q_finger_rad[static_cast<std::size_t>(i)] = q_finger[i];
+  }
   p.p_s_cop_m = tactile.p_s_cop_m;
   p.force_N = tactile.force_N;
   const Eigen::Isometry3d X_pb_s = sc.world.palm_arm.forward(q_palm) * sc.world.X_pe_s;
@@ -269,6 +270,19 @@ PairSample makePair(const Scenario& sc, double t_s, const Vector7d& q_palm, cons
       sc.world.finger_arm.forward(q_finger) * Eigen::Vector3d(0, 0, sc.world.stick_length_m - depth);
   return p;
 }
+
+namespace {
+
+/// "RUN:AXIS" of the motion (e.g. "calib_x:x"); "RUN:hold" outside the motions.
+std::string phaseLabel(const RunSpec& run, const control::Plan& plan, int motion_index) {
+  for (int i = 0; i < plan.trajectory.size(); ++i) {
+    const auto& seg = plan.trajectory.segment(i);
+    if (seg.motion_index == motion_index) return run.name + ":" + control::toString(seg.axis);
+  }
+  return run.name + ":hold";
+}
+
+}  // namespace
 
 RunResult runScenario(const Scenario& sc, const RunSpec& run, const Eigen::Isometry3d& X_pb_fb_model) {
   const WorldConfig& wc = sc.world;
@@ -326,24 +340,20 @@ RunResult runScenario(const Scenario& sc, const RunSpec& run, const Eigen::Isome
   result.variant = run.variant;
   result.rows.reserve(static_cast<std::size_t>(run.max_time_s * sc.control_hz) + 16);
 
-  // Calibration sampling times (trajectory time): N per motion direction, evenly over its round trip.
-  std::vector<std::pair<double, int>> sample_times;
-  if (run.collect_pairs) {
-    for (int m = 0; m < plan.trajectory.motionCount(); ++m) {
-      double t0 = -1.0;
-      double dur = 0.0;
-      for (int i = 0; i < plan.trajectory.size(); ++i) {
-        if (plan.trajectory.segment(i).motion_index != m) continue;
-        if (t0 < 0.0) t0 = plan.trajectory.segmentStart(i);
-        dur = plan.trajectory.segmentStart(i) + plan.trajectory.segment(i).duration_s - t0;
-      }
-      for (int s = 0; s < sc.samples_per_direction; ++s) {
-        sample_times.emplace_back(t0 + (s + 0.5) * dur / sc.samples_per_direction, m);
-      }
-    }
+  // Calibration pairs (calib::PairSampler): N per motion direction, evenly over its round trip, and
+  // a continuous held-out stream. Motion windows in trajectory time: (start, duration) per motion.
+  std::vector<std::pair<double, double>> motion_window(static_cast<std::size_t>(plan.trajectory.motionCount()),
+                                                       {-1.0, 0.0});
+  for (int i = 0; i < plan.trajectory.size(); ++i) {
+    const auto& seg = plan.trajectory.segment(i);
+    if (seg.motion_index < 0 || seg.motion_index >= plan.trajectory.motionCount()) continue;
+    auto& w = motion_window[static_cast<std::size_t>(seg.motion_index)];
+    if (w.first < 0.0) w.first = plan.trajectory.segmentStart(i);
+    w.second = plan.trajectory.segmentStart(i) + seg.duration_s - w.first;
   }
-  std::size_t next_sample = 0;
-  double next_heldout = 0.0;
+  calib::PairSampler sampler(calib::PairSampler::Options{sc.samples_per_direction, false, 1.0});
+  calib::PairSampler heldout_sampler(calib::PairSampler::Options{1, true, sc.heldout_period_s});
+  int sampling_motion = -1;
 
   const double dt_ctrl = 1.0 / sc.control_hz;
   const double dt_frame = 1.0 / sc.frame_hz;
@@ -437,20 +447,21 @@ RunResult runScenario(const Scenario& sc, const RunSpec& run, const Eigen::Isome
         result.metrics.approach_time_s = t;
       }
       // Calibration pairs.
-      if (cmd.phase == control::Phase::kTrack && st.tactile.contact) {
-        while (next_sample < sample_times.size() &&
-               cmd.trajectory_time_s >= sample_times[next_sample].first) {
-          PairSample p = makePair(sc, t, st.palm.q_msr_rad, st.finger.q_msr_rad, st.tactile);
-          p.motion_index = sample_times[next_sample].second;
-          result.pairs.push_back(p);
-          ++next_sample;
+      if (run.collect_pairs && cmd.phase == control::Phase::kTrack && cmd.trajectory_time_s >= 0.0 &&
+          cmd.motion_index >= 0 && cmd.motion_index < plan.trajectory.motionCount()) {
+        if (cmd.motion_index != sampling_motion) {
+          sampling_motion = cmd.motion_index;
+          const auto& w = motion_window[static_cast<std::size_t>(sampling_motion)];
+          const std::string label = phaseLabel(run, plan, sampling_motion);
+          const double start = t - (cmd.trajectory_time_s - w.first);
+          sampler.beginPhase(label, start, w.second);
+          heldout_sampler.beginPhase(label, start, w.second);
         }
-        if (run.collect_pairs && cmd.trajectory_time_s >= 0.0 && t >= next_heldout) {
-          PairSample p = makePair(sc, t, st.palm.q_msr_rad, st.finger.q_msr_rad, st.tactile);
-          p.motion_index = cmd.motion_index;
-          p.heldout = true;
-          result.pairs.push_back(p);
-          next_heldout = t + sc.heldout_period_s;
+        if (st.tactile.contact) {
+          const calib::ContactPair p =
+              makePair(sc, t, st.palm.q_msr_rad, st.finger.q_msr_rad, st.tactile, std::string());
+          sampler.offer(p);
+          heldout_sampler.offer(p);
         }
       }
       if ((cmd.phase == control::Phase::kSafeStop || cmd.phase == control::Phase::kDone) &&
@@ -461,6 +472,8 @@ RunResult runScenario(const Scenario& sc, const RunSpec& run, const Eigen::Isome
     }
   }
   const auto wall1 = std::chrono::steady_clock::now();
+  result.pairs = sampler.take();
+  result.heldout = heldout_sampler.take();
 
   RunMetrics& m = result.metrics;
   m.sim_time_s = t;
@@ -523,7 +536,6 @@ void writeRunCsv(const std::string& path, const RunResult& run) {
 
 std::unique_ptr<TactileChannel> makeChannel(const Scenario& sc) {
   if (sc.sensor == SensorModel::kIdeal) return std::make_unique<IdealTactileChannel>(sc.ideal_sensor);
-#if SELFTOUCH_SIM_FIRMWARE
   static std::mutex mutex;
   static std::map<std::pair<std::uint64_t, double>, std::shared_ptr<const FirmwareSensorSetup>> cache;
   FirmwareSensorOptions o;
@@ -538,9 +550,6 @@ std::unique_ptr<TactileChannel> makeChannel(const Scenario& sc) {
     setup = entry;
   }
   return std::make_unique<FirmwareTactileChannel>(setup);
-#endif
-  throw host::ConfigError(sc.origin, 0, "sensor.model",
-                          "the firmware sensing path is not built in this tree (use sensor.model = ideal)");
 }
 
 }  // namespace selftouch::sim

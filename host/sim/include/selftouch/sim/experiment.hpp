@@ -7,6 +7,7 @@
 #include <string>
 #include <vector>
 
+#include "selftouch/calib/rigid_fit.hpp"
 #include "selftouch/sim/scenario.hpp"
 
 namespace selftouch::sim {
@@ -34,8 +35,17 @@ struct CalibrationOutcome {
   double heldout_rms_before_mm = 0.0;
   double heldout_rms_after_mm = 0.0;
   std::string estimator;  // which fit produced X_pb_fb_calibrated
-  std::string pairs_csv;
-  std::string errors_csv;  // per held-out contact: error before/after in x, y, z
+  calib::CalibrationReport report;  // host/calib's full report (covariance, k-fold, condition)
+  calib::RobustLoss report_loss = calib::RobustLoss::kCauchy;
+  std::string continuous_source;
+  // The same fit on the pairs of one long continuous run (calibration.continuous_run; 0 pairs = not
+  // run): shows what the array's drift under a contact held for minutes costs.
+  int continuous_n_pairs = 0;
+  double continuous_translation_error_mm = 0.0;
+  double continuous_rotation_error_deg = 0.0;
+  std::string pairs_csv;    // the fitted pairs (selftouch-contact-pairs/1)
+  std::string heldout_csv;  // the held-out pairs (same format)
+  std::string errors_csv;   // per held-out contact: error before/after in x, y, z (Fig. 9)
 };
 
 struct ExperimentResult {

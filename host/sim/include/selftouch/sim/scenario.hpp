@@ -14,6 +14,7 @@
 #include <string>
 #include <vector>
 
+#include "selftouch/calib/contact_pairs.hpp"
 #include "selftouch/control/controller.hpp"
 #include "selftouch/host/config.hpp"
 #include "selftouch/sim/tactile_channel.hpp"
@@ -65,7 +66,8 @@ struct Scenario {
   bool calibrate = false;
   int samples_per_direction = 10;
   double heldout_period_s = 0.25;
-  std::string calibration_source;              // run whose sampled pairs are fitted
+  std::vector<std::string> calibration_sources;  // runs whose sampled pairs are fitted (pooled)
+  std::string continuous_source;  // optional: a long run fitted on its own for comparison (drift)
   std::vector<std::string> recalibrated_runs;  // re-run with the calibrated model
 };
 
@@ -92,21 +94,6 @@ struct LogRow {
   Eigen::Vector3d p_g_tip_model_m = Eigen::Vector3d::Zero();  // finger tip end (nominal model)
 };
 
-/// A contact pair for calibration (issue 6 item 1): both arms' joint angles, the sensor reading,
-/// and the contact point as each arm's kinematics sees it (palm: COP on the surface; finger: tip
-/// end raised by the foam penetration at the measured force, along the stick).
-struct PairSample {
-  double t_s = 0.0;
-  int motion_index = -1;
-  bool heldout = false;  // continuous samples for evaluation, not for the fit
-  control::Vector7d q_palm_rad = control::Vector7d::Zero();
-  control::Vector7d q_finger_rad = control::Vector7d::Zero();
-  Eigen::Vector2d p_s_cop_m = Eigen::Vector2d::Zero();
-  double force_N = 0.0;
-  Eigen::Vector3d p_pb_contact_m = Eigen::Vector3d::Zero();
-  Eigen::Vector3d p_fb_contact_m = Eigen::Vector3d::Zero();
-};
-
 struct RunMetrics {
   int track_samples = 0;
   double cop_rms_mm = 0.0;  // |target − measured COP| over tracking samples with contact
@@ -130,15 +117,20 @@ struct RunResult {
   bool calibrated_model = false;
   RunMetrics metrics;
   std::vector<LogRow> rows;
-  std::vector<PairSample> pairs;
+  // Contact pairs (issue 6 item 1; docs/calibration.md), phase "RUN:AXIS": the contact as each arm's
+  // nominal kinematics sees it (palm: COP on the surface; finger: tip end raised by the foam
+  // penetration at the measured force, along the stick).
+  std::vector<calib::ContactPair> pairs;    // sampled per motion direction (samples_per_direction)
+  std::vector<calib::ContactPair> heldout;  // continuous samples (heldout_period_s), never fitted
 };
 
 /// Runs one run of the scenario with the given model of the base transform.
 RunResult runScenario(const Scenario& scenario, const RunSpec& run, const Eigen::Isometry3d& X_pb_fb_model);
 
 /// The contact pair as seen by the nominal kinematics (set-up independent helper).
-PairSample makePair(const Scenario& scenario, double t_s, const control::Vector7d& q_palm,
-                    const control::Vector7d& q_finger, const control::TactileSample& tactile);
+calib::ContactPair makePair(const Scenario& scenario, double t_s, const control::Vector7d& q_palm,
+                            const control::Vector7d& q_finger, const control::TactileSample& tactile,
+                            std::string phase);
 
 /// Writes a run's time series as CSV (atomically; docs/experiments.md lists the columns).
 void writeRunCsv(const std::string& path, const RunResult& run);
