@@ -122,6 +122,7 @@ void FilRig::onFrame(const wire::FrameView& f) {
 
 void FilRig::decode() {
   board_->usb.drainTx([this](std::span<const std::uint8_t> bytes) {
+    if (usb_tap_) usb_tap_(bytes);
     decoder_.decode(bytes, [this](const wire::FrameView& f) { onFrame(f); });
   });
   can_rx_.clear();

@@ -118,15 +118,62 @@ std::shared_ptr<const FirmwareSensorSetup> makeFirmwareSensorSetup(const Firmwar
   return s;
 }
 
+LockstepUsbTransport::LockstepUsbTransport(fwsim::FilRig& rig) : rig_(rig), session_("lockstep://fil-rig") {}
+
+void LockstepUsbTransport::start(host::TransportSink& sink) {
+  session_.setSink(&sink);
+  rig_.setUsbTap([this](std::span<const std::uint8_t> bytes) {
+    if (!started_) return;
+    counters_.bytes_received += bytes.size();
+    ++counters_.transfers_completed;
+    session_.onBytes(bytes, now_ns_);
+  });
+  started_ = true;
+  session_.onConnected();
+}
+
+void LockstepUsbTransport::stop() noexcept {
+  if (!started_) return;
+  started_ = false;
+  rig_.setUsbTap({});
+  session_.onDisconnected();
+}
+
+host::CommandReply LockstepUsbTransport::command(const host::Command& command, std::chrono::milliseconds timeout) {
+  return session_.command(command, timeout, [this](std::span<const std::uint8_t> frame, std::chrono::milliseconds) {
+    if (!started_) return false;
+    rig_.sendUsbBytes(frame);  // polls the device: the reply comes back through the tap right here
+    return true;
+  });
+}
+
+host::DeviceInfo LockstepUsbTransport::deviceInfo(std::chrono::milliseconds timeout) {
+  return session_.deviceInfo(
+      timeout,
+      [this](std::span<const std::uint8_t> frame, std::chrono::milliseconds) {
+        if (!started_) return false;
+        rig_.sendUsbBytes(frame);
+        return true;
+      },
+      uri());
+}
+
 FirmwareTactileChannel::FirmwareTactileChannel(std::shared_ptr<const FirmwareSensorSetup> setup)
     : setup_(std::move(setup)), rig_(std::make_unique<fwsim::FilRig>(rigConfig(*setup_))) {
+  auto transport = std::make_unique<LockstepUsbTransport>(*rig_);
+  transport_ = transport.get();
+  client_ = std::make_unique<host::SensorClient>(std::move(transport));
+  client_->start();
   rig_->sensor().reseedNoise(setup_->options.noise_seed);
   // Power-on tare with nothing on the array (the runs start with the finger off the palm).
   for (int i = 0; i < 64; ++i) rig_->stepNoContact();
 }
 
+FirmwareTactileChannel::~FirmwareTactileChannel() { client_->stop(); }
+
 void FirmwareTactileChannel::frame(double t_s, const ContactTruth& truth) {
   if (stalled_) return;  // a stalled stream: no frames reach the host
+  transport_->setNow(static_cast<std::int64_t>(rig_->timeUs()) * 1000);
   if (truth.contact && truth.force_N > 0.0) {
     const fwsim::Probe p{truth.p_s_contact_m.x() * 1e3, truth.p_s_contact_m.y() * 1e3, truth.force_N,
                          setup_->options.tip_radius_mm};
@@ -135,12 +182,15 @@ void FirmwareTactileChannel::frame(double t_s, const ContactTruth& truth) {
     rig_->stepNoContact();
   }
   ++frames_;
-  const auto& f = rig_->host().features;
-  if (!f) return;
-  const bool contact = f->hasContact();
-  averager_.add(t_s, contact, Eigen::Vector2d(f->cop_x_um * 1e-6, f->cop_y_um * 1e-6),
-                contact ? setup_->force_table.force(static_cast<double>(f->pressure), f->cop_x_um * 1e-6,
-                                                       f->cop_y_um * 1e-6)
+  // What the controller's sensor thread sees: the client's latest value (real-time read path).
+  const host::LatestFeatures latest = client_->latestFeatures();
+  if (latest.count == seen_) return;  // nothing new arrived (dropped or corrupt frames are counted)
+  seen_ = latest.count;
+  const features::ContactFeatures& f = latest.sample.features;
+  const bool contact = f.hasContact();
+  averager_.add(t_s, contact, Eigen::Vector2d(f.cop_x_um * 1e-6, f.cop_y_um * 1e-6),
+                contact ? setup_->force_table.force(static_cast<double>(f.pressure), f.cop_x_um * 1e-6,
+                                                    f.cop_y_um * 1e-6)
                         : 0.0);
 }
 

@@ -12,6 +12,7 @@
 #pragma once
 
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <optional>
 #include <span>
@@ -88,6 +89,11 @@ class FilRig {
   /// Sends a CAN command frame from the host and polls once.
   void sendCanFrame(const wire::CanFrame& frame);
 
+  /// Also hands every chunk of USB bytes the device wrote to `tap` (before the rig decodes it), so a
+  /// host-side client can consume the very same stream (host/sim feeds the sensor client with it).
+  using UsbTap = std::function<void(std::span<const std::uint8_t> bytes)>;
+  void setUsbTap(UsbTap tap) { usb_tap_ = std::move(tap); }
+
   [[nodiscard]] fw::Device& device() { return *device_; }
   [[nodiscard]] FrameSimulator& sensor() { return sensor_; }
   [[nodiscard]] SimBoard& board() { return *board_; }
@@ -110,6 +116,7 @@ class FilRig {
   std::uint64_t t_us_ = 0;
   std::uint32_t command_seq_ = 0;
   std::vector<hal::CanFrame> can_rx_;
+  UsbTap usb_tap_;
 };
 
 }  // namespace selftouch::fwsim
