@@ -52,6 +52,79 @@ TEST(Baseline, TracksDriftOnlyWithoutContactAfterHoldoffWithBoundedSlew) {
   EXPECT_EQ(d.counts(5), 102);
 }
 
+TEST(Baseline, LoadedLinesAreTheRowsAndColumnsOfLoadedTaxelsWidenedByTheGuard) {
+  geometry::TaxelFrame cal{};
+  LoadedLines lines;
+  EXPECT_FALSE(loadedLines(cal, 12, 2, lines));
+  EXPECT_EQ(lines.rows, 0);
+  EXPECT_EQ(lines.cols, 0);
+  cal[static_cast<std::size_t>(geometry::taxelIndex(7, 3))] = 13;   // above the threshold
+  cal[static_cast<std::size_t>(geometry::taxelIndex(0, 15))] = 12;  // at the threshold: not loaded
+  ASSERT_TRUE(loadedLines(cal, 12, 2, lines));
+  EXPECT_EQ(lines.rows, 0b11111u << 5);  // rows 5..9
+  EXPECT_EQ(lines.cols, 0b11111u << 1);  // cols 1..5
+  EXPECT_FALSE(lines.quiet(7, 12));      // same row: the matrix ghosts along it
+  EXPECT_FALSE(lines.quiet(14, 3));      // same column
+  EXPECT_TRUE(lines.quiet(12, 10));
+  cal[static_cast<std::size_t>(geometry::taxelIndex(15, 0))] = 100;  // at the corner: clipped, no wrap
+  ASSERT_TRUE(loadedLines(cal, 12, 2, lines));
+  EXPECT_EQ(lines.rows, (0b11111u << 5) | (0b111u << 13));
+  EXPECT_EQ(lines.cols, 0b111111u);
+}
+
+TEST(Baseline, HeldContactFollowsTheCommonModeDriftAndIsNeverLearnt) {
+  BaselineConfig c;
+  c.holdoff_frames = 10;
+  Baseline b;
+  b.configure(c);
+  b.requestTare();
+  for (int i = 0; i < 32; ++i) b.update(filled(100), false);
+  // A contact on taxels (7..8, 7..8) held for 20 000 frames while the whole array drifts by +5
+  // counts (the loaded taxels read 100 + drift + 1500).
+  geometry::TaxelFrame cal{};
+  for (int r = 7; r <= 8; ++r)
+    for (int col = 7; col <= 8; ++col) cal[static_cast<std::size_t>(geometry::taxelIndex(r, col))] = 1500;
+  LoadedLines lines;
+  ASSERT_TRUE(loadedLines(cal, 12, c.guard_taxels, lines));
+  const int n = 20000;
+  for (int i = 0; i < n; ++i) {
+    const std::uint16_t drift = static_cast<std::uint16_t>(5 * i / n);
+    geometry::TaxelFrame v = filled(static_cast<std::uint16_t>(100 + drift));
+    for (int r = 7; r <= 8; ++r)
+      for (int col = 7; col <= 8; ++col) v[static_cast<std::size_t>(geometry::taxelIndex(r, col))] += 1500;
+    b.update(v, lines);
+  }
+  EXPECT_EQ(b.compensatedFrames(), static_cast<std::uint32_t>(n));
+  // The quiet taxels tracked the drift; the loaded ones followed it without learning the load.
+  EXPECT_NEAR(b.q16(geometry::taxelIndex(0, 0)) / 65536.0, 104.0, 0.6);
+  EXPECT_NEAR(b.q16(geometry::taxelIndex(7, 7)) / 65536.0, 104.0, 0.6);
+  EXPECT_NEAR(b.q16(geometry::taxelIndex(7, 12)) / 65536.0, 104.0, 0.6);  // ghosting row: common mode too
+  // Without compensation (the old behaviour, and track_during_contact = false) nothing moves.
+  BaselineConfig frozen = c;
+  frozen.track_during_contact = false;
+  Baseline f;
+  f.configure(frozen);
+  f.requestTare();
+  for (int i = 0; i < 32; ++i) f.update(filled(100), false);
+  for (int i = 0; i < 1000; ++i) f.update(filled(150), lines);
+  EXPECT_EQ(f.q16(0), 100u << 16);
+  EXPECT_EQ(f.compensatedFrames(), 0u);
+}
+
+TEST(Baseline, TooFewQuietTaxelsFreezeTheBaseline) {
+  BaselineConfig c;
+  Baseline b;
+  b.configure(c);
+  b.requestTare();
+  for (int i = 0; i < 32; ++i) b.update(filled(100), false);
+  LoadedLines everywhere;
+  everywhere.rows = 0xFFFF;
+  everywhere.cols = 0x0FFF;  // 0 quiet taxels
+  for (int i = 0; i < 1000; ++i) b.update(filled(160), everywhere);
+  EXPECT_EQ(b.q16(5), 100u << 16);
+  EXPECT_EQ(b.compensatedFrames(), 0u);
+}
+
 TEST(CopCorrection, Log2AndPhaseFixedPoint) {
   EXPECT_EQ(log2Q8(0), 0);
   EXPECT_EQ(log2Q8(1), 0);

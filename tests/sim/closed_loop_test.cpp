@@ -3,12 +3,16 @@
 // drifts by millimetres because of the base error; every safety trigger ends in a safe stop.
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <map>
 
 #include "selftouch/host/config.hpp"
 #include "selftouch/host/error.hpp"
+#include "selftouch/calib/rigid_fit.hpp"
+#include "selftouch/sim/experiment.hpp"
+#include "selftouch/sim/firmware_channel.hpp"
 #include "selftouch/sim/scenario.hpp"
 
 namespace selftouch::sim {
@@ -66,8 +70,10 @@ fault_time_s = 4
 )ini";
 
 // Each test runs only the runs it needs (CTest runs every test in its own process).
-std::map<std::string, RunResult> runAll(std::initializer_list<const char*> names) {
-  const Scenario sc = loadScenario(host::Config::parse(kShortScenario, "<short>"));
+std::map<std::string, RunResult> runAll(std::initializer_list<const char*> names, const char* model = "ideal") {
+  std::string text = kShortScenario;
+  text.replace(text.find("model = ideal"), 13, std::string("model = ") + model);
+  const Scenario sc = loadScenario(host::Config::parse(text, "<short>"));
   std::map<std::string, RunResult> out;
   for (const char* name : names) {
     for (const auto& run : sc.runs) {
@@ -120,6 +126,95 @@ TEST(ClosedLoop, CompositeBeatsFeedbackAndFeedForwardWhichDriftsByMillimetres) {
   // Feed-forward alone follows the palm through the wrong base transform: millimetres.
   EXPECT_GE(m("feedforward").cop_true_max_mm, 1.0);
   EXPECT_GE(m("feedforward").cop_true_rms_mm, 5.0 * m("composite").cop_true_rms_mm);
+}
+
+// The same comparison through the real sensing path: frame simulator → firmware core → USB stream
+// → UsbStreamSession → SensorClient → controller.
+TEST(ClosedLoopFirmware, CompositeMeetsTheBarsThroughTheFirmwareAndBeatsBoth) {
+  const auto results = runAll({"composite", "feedback", "feedforward"}, "firmware");
+  auto m = [&](const char* n) -> const RunMetrics& { return results.at(n).metrics; };
+  const RunMetrics& c = m("composite");
+  EXPECT_TRUE(c.completed) << control::toString(c.stop_reason);
+  EXPECT_GT(c.track_samples, 1000);
+  EXPECT_LE(c.cop_rms_mm, 0.3);       // DESIGN.md §6 aim
+  EXPECT_LE(c.cop_true_rms_mm, 0.3);  // against the truth: the sensor itself is accurate
+  EXPECT_LE(c.force_rms_N, 0.02);
+  EXPECT_EQ(c.contact_lost_s, 0.0);
+  for (const auto& row : results.at("composite").rows) {
+    if (row.phase == control::Phase::kTrack) {
+      ASSERT_TRUE(row.contact) << "contact lost at t = " << row.t_s;
+      // The force the firmware path reports is the true force (host force table), within 5 %.
+      ASSERT_NEAR(row.true_force_N, 1.0, 0.05) << "t = " << row.t_s;
+    }
+  }
+  EXPECT_LT(c.cop_true_rms_mm, m("feedback").cop_true_rms_mm);
+  EXPECT_LT(c.cop_true_rms_mm, m("feedforward").cop_true_rms_mm);
+  EXPECT_GE(m("feedforward").cop_true_max_mm, 1.0);
+}
+
+TEST(ForceTable, PhaseWithinTheTaxelCell) {
+  EXPECT_NEAR(ForceTable::phaseMm(-2.5), 0.0, 1e-12);  // taxel centres at odd multiples of 2.5 mm
+  EXPECT_NEAR(ForceTable::phaseMm(7.5), 0.0, 1e-12);
+  EXPECT_NEAR(ForceTable::phaseMm(-2.0), 0.5, 1e-12);
+  EXPECT_NEAR(ForceTable::phaseMm(-3.1), -0.6, 1e-12);
+  EXPECT_NEAR(std::abs(ForceTable::phaseMm(0.0)), 2.5, 1e-12);  // the cell edge
+  EXPECT_NEAR(ForceTable::phaseMm(37.4), -0.1, 1e-12);
+}
+
+TEST(ForceTable, InvertsAPhaseDependentResponseAgainstTheModel) {
+  // p(F, u, v) = 300 · F^0.9 · s(u) · s(v) with a sensitivity falling towards the cell edge.
+  const auto sens = [](double u_mm) { return 1.0 - 0.04 * u_mm * u_mm; };
+  const auto model = [&](double F, double u, double v) { return 300.0 * std::pow(F, 0.9) * sens(u) * sens(v); };
+  ForceTable t;
+  t.forces_N.push_back(0.0);
+  t.pressure.push_back(ForceTable::PhaseGrid{});
+  for (const double F : {0.1, 0.25, 0.5, 0.75, 1.0, 1.25, 1.5, 2.0, 3.0}) {
+    ForceTable::PhaseGrid g{};
+    for (int iy = 0; iy < ForceTable::kPhases; ++iy)
+      for (int ix = 0; ix < ForceTable::kPhases; ++ix)
+        g[static_cast<std::size_t>(iy * ForceTable::kPhases + ix)] =
+            model(F, (ix - 4) * ForceTable::kPhaseStepMm, (iy - 4) * ForceTable::kPhaseStepMm);
+    t.forces_N.push_back(F);
+    t.pressure.push_back(g);
+  }
+  const double xc = -2.5e-3, yc = 2.5e-3;  // taxel centres (m)
+  double worst = 0.0;
+  for (const double F : {0.3, 0.8, 1.0, 1.1, 2.5})
+    for (const double u : {-2.2, -1.0, 0.0, 0.4, 1.9})
+      for (const double v : {-1.7, 0.0, 0.9, 2.3}) {
+        const double f = t.force(model(F, u, v), xc + u * 1e-3, yc + v * 1e-3);
+        worst = std::max(worst, std::abs(f - F) / F);
+      }
+  EXPECT_LT(worst, 0.03);  // interpolation error of the 9×9 grid and the force levels
+  EXPECT_EQ(t.force(0.0, xc, yc), 0.0);
+  EXPECT_EQ(t.force(-5.0, xc, yc), 0.0);
+  EXPECT_GT(t.force(model(4.0, 0, 0), xc, yc), 3.0);  // extrapolates above the last level
+}
+
+// Issue 6: the paper's calibration sessions through the firmware path recover the true base transform.
+TEST(CalibrationInTheLoop, PaperSessionsRecoverTheBaseTransform) {
+  ExperimentOptions o;
+  o.scenario = "paper";
+  o.out_dir = ::testing::TempDir() + "/selftouch_calibration_in_the_loop";
+  o.only_runs = "calib_x,calib_y,calib_z,calib_ry,calib_rx";
+  o.log = false;
+  const ExperimentResult r = runExperiment(o);
+  ASSERT_TRUE(r.calibration.has_value());
+  const CalibrationOutcome& c = *r.calibration;
+  EXPECT_EQ(c.n_fit, 50);  // 10 per motion direction
+  EXPECT_GT(c.n_heldout, 200);
+  EXPECT_GT(c.nominal_translation_error_mm, 5.0);
+  EXPECT_LE(c.translation_error_mm, 0.3);
+  EXPECT_LE(c.rotation_error_deg, 0.03);
+  EXPECT_GT(c.heldout_rms_before_mm, 5.0);
+  EXPECT_LE(c.heldout_rms_after_mm, 0.5);
+  EXPECT_EQ(c.report.fit.condition, calib::FitCondition::kOk);
+  // The pairs file is the documented format: host/calib reads it back and refits the same transform.
+  const calib::ContactPairSet set = calib::readContactPairsCsv(c.pairs_csv);
+  ASSERT_EQ(set.pairs.size(), 50u);
+  const calib::FitResult refit = calib::fitRigid(set.pairs);
+  EXPECT_LT(calib::translationDistanceM(refit.X_pb_fb, c.X_pb_fb_calibrated), 1e-9);
+  std::filesystem::remove_all(o.out_dir);
 }
 
 struct FaultCase {
