@@ -66,6 +66,15 @@ std::string reportMarkdown(const sim::ExperimentResult& r, bool plots) {
         c.nominal_rotation_error_deg, c.rotation_error_deg, c.fit_rms_before_mm, c.fit_rms_after_mm,
         c.heldout_rms_before_mm, c.heldout_rms_after_mm);
     md += buf;
+    if (c.continuous_n_pairs > 0) {
+      std::snprintf(buf, sizeof buf,
+                    "\nThe same fit on the %d pairs of the one continuous run `%s` (every direction in one "
+                    "contact held for minutes): %.3f mm, %.4f deg — the array drifts under a held contact "
+                    "(docs/calibration.md).\n",
+                    c.continuous_n_pairs, c.continuous_source.c_str(), c.continuous_translation_error_mm,
+                    c.continuous_rotation_error_deg);
+      md += buf;
+    }
   }
   if (plots) {
     md += "\n## Figures\n\n";

@@ -152,6 +152,14 @@ std::string formatSummary(const ExperimentResult& res) {
                   c.fit_rms_before_mm, c.fit_rms_after_mm, "held-out contact rms (mm)",
                   c.heldout_rms_before_mm, c.heldout_rms_after_mm);
     out += buf;
+    if (c.continuous_n_pairs > 0) {
+      std::snprintf(buf, sizeof buf,
+                    "  fitted instead on the %d pairs of the continuous run '%s': %.3f mm, %.4f deg "
+                    "(drift under a contact held for minutes)\n",
+                    c.continuous_n_pairs, c.continuous_source.c_str(), c.continuous_translation_error_mm,
+                    c.continuous_rotation_error_deg);
+      out += buf;
+    }
   }
   return out;
 }
