@@ -8,9 +8,9 @@
 #include <fstream>
 #include <map>
 
+#include "selftouch/calib/rigid_fit.hpp"
 #include "selftouch/host/config.hpp"
 #include "selftouch/host/error.hpp"
-#include "selftouch/calib/rigid_fit.hpp"
 #include "selftouch/sim/experiment.hpp"
 #include "selftouch/sim/firmware_channel.hpp"
 #include "selftouch/sim/scenario.hpp"
@@ -70,7 +70,8 @@ fault_time_s = 4
 )ini";
 
 // Each test runs only the runs it needs (CTest runs every test in its own process).
-std::map<std::string, RunResult> runAll(std::initializer_list<const char*> names, const char* model = "ideal") {
+std::map<std::string, RunResult> runAll(std::initializer_list<const char*> names,
+                                        const char* model = "ideal") {
   std::string text = kShortScenario;
   text.replace(text.find("model = ideal"), 13, std::string("model = ") + model);
   const Scenario sc = loadScenario(host::Config::parse(text, "<short>"));
@@ -164,7 +165,9 @@ TEST(ForceTable, PhaseWithinTheTaxelCell) {
 TEST(ForceTable, InvertsAPhaseDependentResponseAgainstTheModel) {
   // p(F, u, v) = 300 · F^0.9 · s(u) · s(v) with a sensitivity falling towards the cell edge.
   const auto sens = [](double u_mm) { return 1.0 - 0.04 * u_mm * u_mm; };
-  const auto model = [&](double F, double u, double v) { return 300.0 * std::pow(F, 0.9) * sens(u) * sens(v); };
+  const auto model = [&](double F, double u, double v) {
+    return 300.0 * std::pow(F, 0.9) * sens(u) * sens(v);
+  };
   ForceTable t;
   t.forces_N.push_back(0.0);
   t.pressure.push_back(ForceTable::PhaseGrid{});

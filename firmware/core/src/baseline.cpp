@@ -1,5 +1,7 @@
 #include "selftouch/fw/baseline.hpp"
 
+#include <bit>
+
 namespace selftouch::fw {
 
 void Baseline::requestTare() {
@@ -19,7 +21,8 @@ std::int32_t trackingStep(std::uint16_t v, std::uint32_t b_q16, int shift, std::
 
 }  // namespace
 
-bool loadedLines(const geometry::TaxelFrame& calibrated, std::uint16_t threshold, int guard, LoadedLines& out) {
+bool loadedLines(const geometry::TaxelFrame& calibrated, std::uint16_t threshold, int guard,
+                 LoadedLines& out) {
   std::uint32_t rows = 0;
   std::uint32_t cols = 0;
   for (int r = 0; r < geometry::kRows; ++r) {
@@ -83,26 +86,28 @@ void Baseline::update(const geometry::TaxelFrame& v, const LoadedLines& loaded) 
   since_contact_ = 0;  // the hold-off after lift-off still applies
   const std::int32_t slew = config_.max_slew_q16;
   const int shift = config_.track_shift;
-  // Pass 1: the quiet taxels' mean step (the common mode).
+  // Pass 1: the quiet taxels track and give the common mode.
+  const std::int32_t quiet =
+      (geometry::kRows - std::popcount(loaded.rows)) * (geometry::kCols - std::popcount(loaded.cols));
   std::int32_t sum = 0;
-  std::int32_t quiet = 0;
+  if (quiet < config_.min_quiet_taxels) return;  // nothing to estimate the common mode from
   for (int r = 0; r < geometry::kRows; ++r) {
     if ((loaded.rows >> r) & 1u) continue;
     for (int c = 0; c < geometry::kCols; ++c) {
       if ((loaded.cols >> c) & 1u) continue;
       const auto i = static_cast<std::size_t>(geometry::taxelIndex(r, c));
-      sum += trackingStep(v[i], b_q16_[i], shift, slew);
-      ++quiet;
+      const std::int32_t step = trackingStep(v[i], b_q16_[i], shift, slew);
+      b_q16_[i] = static_cast<std::uint32_t>(static_cast<std::int32_t>(b_q16_[i]) + step);
+      sum += step;
     }
   }
-  if (quiet < config_.min_quiet_taxels) return;  // nothing to estimate the common mode from
-  const std::int32_t common = sum / quiet;        // |common| ≤ slew
-  // Pass 2: quiet taxels take their own step, the others the common one.
+  const std::int32_t common = sum / quiet;  // |common| ≤ slew
+  // Pass 2: every other taxel takes the common step.
   for (int r = 0; r < geometry::kRows; ++r) {
     for (int c = 0; c < geometry::kCols; ++c) {
+      if (loaded.quiet(r, c)) continue;
       const auto i = static_cast<std::size_t>(geometry::taxelIndex(r, c));
-      const std::int32_t step = loaded.quiet(r, c) ? trackingStep(v[i], b_q16_[i], shift, slew) : common;
-      b_q16_[i] = static_cast<std::uint32_t>(static_cast<std::int32_t>(b_q16_[i]) + step);
+      b_q16_[i] = static_cast<std::uint32_t>(static_cast<std::int32_t>(b_q16_[i]) + common);
     }
   }
   ++compensated_frames_;

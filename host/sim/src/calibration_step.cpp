@@ -31,7 +31,8 @@ double contactRmsMm(const std::vector<calib::ContactPair>& pairs, const Eigen::I
 
 CalibrationOutcome calibrateBase(const Scenario& sc, const std::vector<calib::ContactPair>& fit,
                                  const std::vector<calib::ContactPair>& heldout,
-                                 const std::vector<calib::ContactPair>& continuous, const std::string& out_dir) {
+                                 const std::vector<calib::ContactPair>& continuous,
+                                 const std::string& out_dir) {
   if (fit.size() < 3) {
     throw host::Error("calibration: " + std::to_string(fit.size()) +
                       " contact pairs were collected, at least 3 are needed (calibration.source_runs)");

@@ -82,8 +82,8 @@ std::shared_ptr<const FirmwareSensorSetup> makeFirmwareSensorSetup(const Firmwar
   table.forces_N.push_back(0.0);
   table.pressure.push_back(ForceTable::PhaseGrid{});
   constexpr int kHalf = (ForceTable::kPhases - 1) / 2;
-  for (const double force : {0.05, 0.1, 0.2, 0.35, 0.5, 0.65, 0.8, 0.9, 1.0, 1.1, 1.2, 1.4, 1.7, 2.0, 2.5, 3.0,
-                             4.0, 6.0}) {
+  for (const double force :
+       {0.05, 0.1, 0.2, 0.35, 0.5, 0.65, 0.8, 0.9, 1.0, 1.1, 1.2, 1.4, 1.7, 2.0, 2.5, 3.0, 4.0, 6.0}) {
     ForceTable::PhaseGrid level{};
     bool complete = true;
     for (int iy = 0; iy < ForceTable::kPhases && complete; ++iy) {
@@ -108,12 +108,14 @@ std::shared_ptr<const FirmwareSensorSetup> makeFirmwareSensorSetup(const Firmwar
     for (int k = 0; k < 20; ++k) rig.stepNoContact();  // lift off; the baseline may track
     if (!complete) continue;
     bool increasing = true;  // p(F) must be monotone at every phase for the inversion
-    for (std::size_t i = 0; i < level.size(); ++i) increasing = increasing && level[i] > table.pressure.back()[i];
+    for (std::size_t i = 0; i < level.size(); ++i)
+      increasing = increasing && level[i] > table.pressure.back()[i];
     if (!increasing) continue;
     table.forces_N.push_back(force);
     table.pressure.push_back(level);
   }
-  if (table.forces_N.size() < 4) throw host::Error("firmware sensor set-up: the force table has fewer than 3 levels");
+  if (table.forces_N.size() < 4)
+    throw host::Error("firmware sensor set-up: the force table has fewer than 3 levels");
   s->setup_wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return s;
 }
@@ -139,12 +141,14 @@ void LockstepUsbTransport::stop() noexcept {
   session_.onDisconnected();
 }
 
-host::CommandReply LockstepUsbTransport::command(const host::Command& command, std::chrono::milliseconds timeout) {
-  return session_.command(command, timeout, [this](std::span<const std::uint8_t> frame, std::chrono::milliseconds) {
-    if (!started_) return false;
-    rig_.sendUsbBytes(frame);  // polls the device: the reply comes back through the tap right here
-    return true;
-  });
+host::CommandReply LockstepUsbTransport::command(const host::Command& command,
+                                                 std::chrono::milliseconds timeout) {
+  return session_.command(
+      command, timeout, [this](std::span<const std::uint8_t> frame, std::chrono::milliseconds) {
+        if (!started_) return false;
+        rig_.sendUsbBytes(frame);  // polls the device: the reply comes back through the tap right here
+        return true;
+      });
 }
 
 host::DeviceInfo LockstepUsbTransport::deviceInfo(std::chrono::milliseconds timeout) {

@@ -342,8 +342,8 @@ RunResult runScenario(const Scenario& sc, const RunSpec& run, const Eigen::Isome
 
   // Calibration pairs (calib::PairSampler): N per motion direction, evenly over its round trip, and
   // a continuous held-out stream. Motion windows in trajectory time: (start, duration) per motion.
-  std::vector<std::pair<double, double>> motion_window(static_cast<std::size_t>(plan.trajectory.motionCount()),
-                                                       {-1.0, 0.0});
+  std::vector<std::pair<double, double>> motion_window(
+      static_cast<std::size_t>(plan.trajectory.motionCount()), {-1.0, 0.0});
   for (int i = 0; i < plan.trajectory.size(); ++i) {
     const auto& seg = plan.trajectory.segment(i);
     if (seg.motion_index < 0 || seg.motion_index >= plan.trajectory.motionCount()) continue;

@@ -45,7 +45,8 @@ struct LoadedLines {
 
 /// The rows and columns of `calibrated` with a taxel above `threshold`, each widened by `guard`
 /// lines on both sides. Returns whether any taxel was above the threshold.
-bool loadedLines(const geometry::TaxelFrame& calibrated, std::uint16_t threshold, int guard, LoadedLines& out);
+bool loadedLines(const geometry::TaxelFrame& calibrated, std::uint16_t threshold, int guard,
+                 LoadedLines& out);
 
 class Baseline {
  public:

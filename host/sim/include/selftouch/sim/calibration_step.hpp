@@ -19,7 +19,8 @@ namespace selftouch::sim {
 /// comparison. Throws host::Error with fewer than 3 pairs.
 CalibrationOutcome calibrateBase(const Scenario& scenario, const std::vector<calib::ContactPair>& fit,
                                  const std::vector<calib::ContactPair>& heldout,
-                                 const std::vector<calib::ContactPair>& continuous, const std::string& out_dir);
+                                 const std::vector<calib::ContactPair>& continuous,
+                                 const std::string& out_dir);
 
 /// RMS of |p_pb − X_pb_fb · p_fb| over the pairs, mm (0 for none).
 double contactRmsMm(const std::vector<calib::ContactPair>& pairs, const Eigen::Isometry3d& X_pb_fb);

@@ -34,7 +34,7 @@ struct CalibrationOutcome {
   double fit_rms_after_mm = 0.0;
   double heldout_rms_before_mm = 0.0;
   double heldout_rms_after_mm = 0.0;
-  std::string estimator;  // which fit produced X_pb_fb_calibrated
+  std::string estimator;            // which fit produced X_pb_fb_calibrated
   calib::CalibrationReport report;  // host/calib's full report (covariance, k-fold, condition)
   calib::RobustLoss report_loss = calib::RobustLoss::kCauchy;
   std::string continuous_source;

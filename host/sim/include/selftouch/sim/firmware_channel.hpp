@@ -5,9 +5,9 @@
 // correction, USB stream scheduler) inside fwsim::FilRig → the USB stream bytes → the host's
 // UsbStreamSession (the libusb transport's decoder: CRC, resync, sequence gaps, device-time unwrap)
 // → host::SensorClient (statistics, latest-value seqlock) → latestFeatures() read every frame, on a
-// lockstep transport (LockstepUsbTransport: no thread, the simulated clock is the host clock). The decoded ContactFeatures are converted to SI: COP µm → m, pressure counts → N
-// through a force table measured on the same rig (ForceTable: a host-side sensor calibration, like
-// pressing a force gauge on the real array).
+// lockstep transport (LockstepUsbTransport: no thread, the simulated clock is the host clock). The decoded
+// ContactFeatures are converted to SI: COP µm → m, pressure counts → N through a force table measured on the
+// same rig (ForceTable: a host-side sensor calibration, like pressing a force gauge on the real array).
 #pragma once
 
 #include <array>
@@ -38,7 +38,7 @@ struct FirmwareSensorOptions {
 struct ForceTable {
   static constexpr int kPhases = 9;  // grid over one 5 mm cell: phase (i − 4) · 0.625 mm
   static constexpr double kPhaseStepMm = 0.625;
-  using PhaseGrid = std::array<double, static_cast<std::size_t>(kPhases * kPhases)>;  // [iy · kPhases + ix]
+  using PhaseGrid = std::array<double, static_cast<std::size_t>(kPhases* kPhases)>;  // [iy · kPhases + ix]
   std::vector<double> forces_N;     // ascending, forces_N[0] = 0 (pressure 0)
   std::vector<PhaseGrid> pressure;  // mean streamed pressure per force level (same length)
 
