@@ -28,8 +28,9 @@ std::string reportMarkdown(const sim::ExperimentResult& r, bool plots) {
   std::string md = "# selftouch demo: continuous self-touch in the closed-loop simulation\n\n";
   md += "Scenario `" + r.scenario + "` (scenarios/" + r.scenario +
         ".ini); docs/experiments.md explains the experiments and the metrics. Simulated " +
-        std::to_string(r.sim_time_s) + " s in " + std::to_string(r.wall_time_s) + " s (" +
-        std::to_string(static_cast<int>(r.realtime_factor)) + "x real time).\n\n";
+        std::to_string(r.sim_time_s) + " s in " + std::to_string(r.cpu_time_s) + " s CPU (" +
+        std::to_string(static_cast<int>(r.realtime_factor)) + "x real time on one core; " +
+        std::to_string(r.wall_time_s) + " s wall).\n\n";
   md += "## Controllers compared (tracking phase)\n\n";
   md +=
       "| run | variant | model | COP rms (mm) | COP max (mm) | COP true rms (mm) | force rms (N) | no "

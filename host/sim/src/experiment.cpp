@@ -31,9 +31,9 @@ void logLine(const ExperimentOptions& opt, const RunResult& r) {
   if (!opt.log) return;
   const RunMetrics& m = r.metrics;
   std::fprintf(stderr,
-               "sim: %-24s %-11s %6.1f s sim in %6.3f s wall (%5.0fx)  COP rms %.3f mm  F rms %.4f N  %s%s\n",
-               r.name.c_str(), control::toString(r.variant), m.sim_time_s, m.wall_time_s,
-               m.wall_time_s > 0 ? m.sim_time_s / m.wall_time_s : 0.0, m.cop_rms_mm, m.force_rms_N,
+               "sim: %-24s %-11s %6.1f s sim in %6.3f s CPU (%5.0fx)  COP rms %.3f mm  F rms %.4f N  %s%s\n",
+               r.name.c_str(), control::toString(r.variant), m.sim_time_s, m.cpu_time_s,
+               m.cpu_time_s > 0 ? m.sim_time_s / m.cpu_time_s : 0.0, m.cop_rms_mm, m.force_rms_N,
                control::toString(m.final_phase),
                m.stop_reason == control::StopReason::kNone
                    ? ""
@@ -64,6 +64,7 @@ ExperimentResult runExperiment(const ExperimentOptions& opt) {
     res.csv_paths.push_back(csv);
     res.sim_time_s += r.metrics.sim_time_s;
     res.wall_time_s += r.metrics.wall_time_s;
+    res.cpu_time_s += r.metrics.cpu_time_s;
     logLine(opt, r);
     r.rows.clear();
     r.rows.shrink_to_fit();
@@ -106,7 +107,8 @@ ExperimentResult runExperiment(const ExperimentOptions& opt) {
     }
     res.calibration = cal;
   }
-  res.realtime_factor = res.wall_time_s > 0.0 ? res.sim_time_s / res.wall_time_s : 0.0;
+  res.realtime_factor = res.cpu_time_s > 0.0 ? res.sim_time_s / res.cpu_time_s : 0.0;
+  res.realtime_factor_wall = res.wall_time_s > 0.0 ? res.sim_time_s / res.wall_time_s : 0.0;
   return res;
 }
 
@@ -114,8 +116,11 @@ std::string formatSummary(const ExperimentResult& res) {
   std::string out;
   char buf[512];
   std::snprintf(
-      buf, sizeof buf, "\nscenario %s: %.1f s simulated in %.2f s (%.0fx real time); CSVs in %s\n\n",
-      res.scenario.c_str(), res.sim_time_s, res.wall_time_s, res.realtime_factor, res.out_dir.c_str());
+      buf, sizeof buf,
+      "\nscenario %s: %.1f s simulated in %.2f s CPU (%.0fx real time on one core; %.2f s wall, %.0fx); "
+      "CSVs in %s\n\n",
+      res.scenario.c_str(), res.sim_time_s, res.cpu_time_s, res.realtime_factor, res.wall_time_s,
+      res.realtime_factor_wall, res.out_dir.c_str());
   out += buf;
   std::snprintf(buf, sizeof buf, "%-24s %-11s %6s %10s %10s %10s %10s %10s  %s\n", "run", "variant", "model",
                 "COP rms", "COP max", "COP true", "F rms", "no contact", "end");
@@ -174,6 +179,8 @@ std::string toJson(const ExperimentResult& res) {
   j.field("realtime_factor", res.realtime_factor);
   j.field("sim_time_s", res.sim_time_s);
   j.field("wall_time_s", res.wall_time_s);
+  j.field("cpu_time_s", res.cpu_time_s);
+  j.field("realtime_factor_wall", res.realtime_factor_wall);
   j.key("runs").beginObject();
   for (const auto& r : res.runs) {
     const RunMetrics& m = r.metrics;
@@ -192,7 +199,8 @@ std::string toJson(const ExperimentResult& res) {
     j.field("final_phase", control::toString(m.final_phase));
     j.field("stop_reason", control::toString(m.stop_reason));
     j.field("sim_time_s", m.sim_time_s);
-    j.field("realtime_factor", m.wall_time_s > 0 ? m.sim_time_s / m.wall_time_s : 0.0);
+    j.field("realtime_factor", m.cpu_time_s > 0 ? m.sim_time_s / m.cpu_time_s : 0.0);
+    j.field("realtime_factor_wall", m.wall_time_s > 0 ? m.sim_time_s / m.wall_time_s : 0.0);
     j.endObject();
   }
   j.endObject();

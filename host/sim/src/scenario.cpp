@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <ctime>
 #include <cmath>
 #include <cstdio>
 #include <map>
@@ -273,6 +274,14 @@ calib::ContactPair makePair(const Scenario& sc, double t_s, const Vector7d& q_pa
 
 namespace {
 
+/// CPU time of the calling thread (the simulation runs on one core; other processes on the machine
+/// do not count against it, unlike wall-clock time).
+double threadCpuSeconds() {
+  timespec ts{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return static_cast<double>(ts.tv_sec) + static_cast<double>(ts.tv_nsec) * 1e-9;
+}
+
 /// "RUN:AXIS" of the motion (e.g. "calib_x:x"); "RUN:hold" outside the motions.
 std::string phaseLabel(const RunSpec& run, const control::Plan& plan, int motion_index) {
   for (int i = 0; i < plan.trajectory.size(); ++i) {
@@ -365,6 +374,7 @@ RunResult runScenario(const Scenario& sc, const RunSpec& run, const Eigen::Isome
   double end_time = run.max_time_s;
   bool fault_active = false;
   const auto wall0 = std::chrono::steady_clock::now();
+  const double cpu0 = threadCpuSeconds();
   control::Phase last_phase = control::Phase::kApproach;
 
   while (t < end_time) {
@@ -472,12 +482,14 @@ RunResult runScenario(const Scenario& sc, const RunSpec& run, const Eigen::Isome
     }
   }
   const auto wall1 = std::chrono::steady_clock::now();
+  const double cpu1 = threadCpuSeconds();
   result.pairs = sampler.take();
   result.heldout = heldout_sampler.take();
 
   RunMetrics& m = result.metrics;
   m.sim_time_s = t;
   m.wall_time_s = std::chrono::duration<double>(wall1 - wall0).count();
+  m.cpu_time_s = cpu1 - cpu0;
   m.final_phase = controller.phase();
   m.stop_reason = controller.stopReason();
   m.completed = controller.phase() == control::Phase::kDone;

@@ -55,7 +55,9 @@ struct ExperimentResult {
   std::vector<std::string> csv_paths;
   double sim_time_s = 0.0;
   double wall_time_s = 0.0;
-  double realtime_factor = 0.0;
+  double cpu_time_s = 0.0;
+  double realtime_factor = 0.0;       // simulated / CPU time of the simulating thread ("on one core")
+  double realtime_factor_wall = 0.0;  // simulated / wall-clock time (lower on a busy machine)
   std::optional<CalibrationOutcome> calibration;
   bool ok = true;
 };

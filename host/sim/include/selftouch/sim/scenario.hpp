@@ -105,6 +105,7 @@ struct RunMetrics {
   double contact_lost_s = 0.0;  // time without contact during the tracking phase
   double sim_time_s = 0.0;
   double wall_time_s = 0.0;
+  double cpu_time_s = 0.0;  // CPU time of the simulating thread
   bool completed = false;  // reached kDone without a safe stop
   control::StopReason stop_reason = control::StopReason::kNone;
   control::Phase final_phase = control::Phase::kApproach;
