@@ -141,6 +141,11 @@ TEST(ClosedLoopFirmware, CompositeMeetsTheBarsThroughTheFirmwareAndBeatsBoth) {
   EXPECT_LE(c.cop_true_rms_mm, 0.3);  // against the truth: the sensor itself is accurate
   EXPECT_LE(c.force_rms_N, 0.02);
   EXPECT_EQ(c.contact_lost_s, 0.0);
+  // Every scan frame reached the controller's side as a feature sample, intact.
+  EXPECT_GT(c.sensor.frames, 10000u);
+  EXPECT_EQ(c.sensor.samples, c.sensor.frames);
+  EXPECT_EQ(c.sensor.lost, 0u);
+  EXPECT_EQ(c.sensor.stream_errors, 0u);
   for (const auto& row : results.at("composite").rows) {
     if (row.phase == control::Phase::kTrack) {
       ASSERT_TRUE(row.contact) << "contact lost at t = " << row.t_s;

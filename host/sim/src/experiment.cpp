@@ -201,6 +201,12 @@ std::string toJson(const ExperimentResult& res) {
     j.field("sim_time_s", m.sim_time_s);
     j.field("realtime_factor", m.cpu_time_s > 0 ? m.sim_time_s / m.cpu_time_s : 0.0);
     j.field("realtime_factor_wall", m.wall_time_s > 0 ? m.sim_time_s / m.wall_time_s : 0.0);
+    j.key("sensor").beginObject();
+    j.field("frames", m.sensor.frames);
+    j.field("samples", m.sensor.samples);
+    j.field("lost", m.sensor.lost);
+    j.field("stream_errors", m.sensor.stream_errors);
+    j.endObject();
     j.endObject();
   }
   j.endObject();

@@ -171,9 +171,15 @@ FirmwareTactileChannel::FirmwareTactileChannel(std::shared_ptr<const FirmwareSen
   rig_->sensor().reseedNoise(setup_->options.noise_seed);
   // Power-on tare with nothing on the array (the runs start with the finger off the palm).
   for (int i = 0; i < 64; ++i) rig_->stepNoContact();
+  frames_ = 64;
 }
 
 FirmwareTactileChannel::~FirmwareTactileChannel() { client_->stop(); }
+
+ChannelStats FirmwareTactileChannel::stats() const {
+  const host::SensorStats s = client_->stats();
+  return {frames_, s.features.messages, s.features.lost, s.crc_errors + s.bad_messages + s.resyncs};
+}
 
 void FirmwareTactileChannel::frame(double t_s, const ContactTruth& truth) {
   if (stalled_) return;  // a stalled stream: no frames reach the host

@@ -490,6 +490,7 @@ RunResult runScenario(const Scenario& sc, const RunSpec& run, const Eigen::Isome
   m.sim_time_s = t;
   m.wall_time_s = std::chrono::duration<double>(wall1 - wall0).count();
   m.cpu_time_s = cpu1 - cpu0;
+  m.sensor = channel->stats();
   m.final_phase = controller.phase();
   m.stop_reason = controller.stopReason();
   m.completed = controller.phase() == control::Phase::kDone;

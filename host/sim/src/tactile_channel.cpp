@@ -38,6 +38,7 @@ IdealTactileChannel::IdealTactileChannel(const IdealSensorParams& params)
 
 void IdealTactileChannel::frame(double t_s, const ContactTruth& truth) {
   if (stalled_) return;
+  ++frames_;
   const bool contact = truth.contact && truth.force_N > params_.contact_threshold_N;
   const Eigen::Vector2d cop =
       truth.p_s_contact_m + params_.cop_noise_m * Eigen::Vector2d(normal_(rng_), normal_(rng_));

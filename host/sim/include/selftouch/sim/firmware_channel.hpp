@@ -91,6 +91,7 @@ class FirmwareTactileChannel final : public TactileChannel {
   ~FirmwareTactileChannel() override;
   void frame(double t_s, const ContactTruth& truth) override;
   control::TactileSample read(double t_s) override { return averager_.read(t_s); }
+  [[nodiscard]] ChannelStats stats() const override;
 
   [[nodiscard]] fwsim::FilRig& rig() { return *rig_; }
   [[nodiscard]] const host::SensorClient& client() const { return *client_; }

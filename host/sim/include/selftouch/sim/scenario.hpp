@@ -106,6 +106,7 @@ struct RunMetrics {
   double sim_time_s = 0.0;
   double wall_time_s = 0.0;
   double cpu_time_s = 0.0;  // CPU time of the simulating thread
+  ChannelStats sensor{};    // the sensing path over the whole run
   bool completed = false;  // reached kDone without a safe stop
   control::StopReason stop_reason = control::StopReason::kNone;
   control::Phase final_phase = control::Phase::kApproach;

@@ -16,9 +16,18 @@
 
 namespace selftouch::sim {
 
+/// What reached the host over the sensing path during a run.
+struct ChannelStats {
+  std::uint64_t frames = 0;         // scan frames simulated (excluding stalls)
+  std::uint64_t samples = 0;        // feature samples the host received
+  std::uint64_t lost = 0;           // feature messages missing by sequence number
+  std::uint64_t stream_errors = 0;  // CRC errors + bad messages + resyncs on the host side
+};
+
 class TactileChannel {
  public:
   virtual ~TactileChannel() = default;
+  [[nodiscard]] virtual ChannelStats stats() const = 0;
   /// One scan frame at time t_s with the contact as it is now.
   virtual void frame(double t_s, const ContactTruth& truth) = 0;
   /// The controller's sample at t_s.
@@ -57,6 +66,7 @@ class IdealTactileChannel final : public TactileChannel {
  public:
   explicit IdealTactileChannel(const IdealSensorParams& params = {});
   void frame(double t_s, const ContactTruth& truth) override;
+  [[nodiscard]] ChannelStats stats() const override { return {frames_, frames_, 0, 0}; }
   control::TactileSample read(double t_s) override { return averager_.read(t_s); }
 
  private:
@@ -64,6 +74,7 @@ class IdealTactileChannel final : public TactileChannel {
   std::mt19937_64 rng_;
   std::normal_distribution<double> normal_{0.0, 1.0};
   FrameAverager averager_;
+  std::uint64_t frames_ = 0;
 };
 
 }  // namespace selftouch::sim
