@@ -7,8 +7,6 @@
 #include <cmath>
 #include <numbers>
 
-#include "selftouch/control/arm_kinematics.hpp"
-#include "selftouch/control/dls.hpp"
 #include "selftouch/control/trajectory.hpp"
 
 namespace selftouch::control {
@@ -126,47 +124,6 @@ TEST(Composite, SuperpositionInPcAndAdjointToG) {
   EXPECT_TRUE(parseVariant("feedforward", v));
   EXPECT_EQ(v, Variant::kFeedForward);
   EXPECT_FALSE(parseVariant("pid", v));
-}
-
-TEST(Kinematics, CandlePoseAndJacobianByFiniteDifferences) {
-  const ArmKinematics arm = ArmKinematics::lwr4();
-  EXPECT_NEAR(arm.forward(Vector7d::Zero()).translation().z(), 1.1785, 1e-12);
-  Vector7d q;
-  q << 0.3, -0.7, 0.4, 1.2, -0.5, 0.9, 0.2;
-  Eigen::Isometry3d X;
-  Matrix67d J;
-  arm.forward(q, X, J);
-  const double h = 1e-7;
-  for (int i = 0; i < kArmDof; ++i) {
-    Vector7d qp = q, qm = q;
-    qp[i] += h;
-    qm[i] -= h;
-    const Eigen::Isometry3d Xp = arm.forward(qp), Xm = arm.forward(qm);
-    const Eigen::Vector3d v = (Xp.translation() - Xm.translation()) / (2 * h);
-    const Eigen::Vector3d w = logSO3(Xp.linear() * Xm.linear().transpose()) / (2 * h);
-    EXPECT_LT((v - J.block<3, 1>(0, i)).norm(), 1e-6) << "joint " << i;
-    EXPECT_LT((w - J.block<3, 1>(3, i)).norm(), 1e-6) << "joint " << i;
-  }
-}
-
-TEST(Dls, MeetsAFeasibleTwistAndRespectsVelocityLimits) {
-  const ArmKinematics arm = ArmKinematics::lwr4();
-  Vector7d q;
-  q << 0.3, -0.7, 0.4, 1.2, -0.5, 0.9, 0.2;
-  Eigen::Isometry3d X;
-  Matrix67d J;
-  arm.forward(q, X, J);
-  Twist V;
-  V << 0.01, -0.005, 0.002, 0.01, 0.0, -0.02;
-  DlsParams p;
-  p.damping = 1e-4;
-  p.null_gain_per_s = 0.0;
-  const DlsResult r = resolveDls(J, V, q, q, arm, p, 0.004);
-  EXPECT_LT((J * r.qd_rad_s - V).norm(), 1e-6);
-  EXPECT_FALSE(r.clamped);
-  const DlsResult fast = resolveDls(J, V * 1e4, q, q, arm, p, 0.004);
-  EXPECT_TRUE(fast.clamped);
-  for (int i = 0; i < kArmDof; ++i) EXPECT_LE(std::abs(fast.qd_rad_s[i]), 0.5 * arm.qd_max_rad_s[i] + 1e-12);
 }
 
 TEST(Trajectory, CosineProfilePeakAndRoundTrip) {

@@ -97,6 +97,36 @@ TEST(Ik, NeverCrossesJointLimitsWhilePushingIntoThem) {
   EXPECT_LT(closest, 0.02);  // it really was pushed into the limit zone
 }
 
+TEST(Ik, KeepoutHoldsTheJointsInsideTheInnerLimit) {
+  const ArmModel model = ArmModel::lwr4();
+  ArmData data;
+  JointVector q = kTypical;
+  q(3) = model.qMax()(3) - 0.3;
+  IkParams params;
+  params.limit_keepout_rad = 0.05;
+  const double dt = 0.002;
+  double closest = 1e9;
+  for (int k = 0; k < 1500; ++k) {
+    computeKinematics(model, data, q);
+    const Twist V =
+        (Twist() << -0.2 * data.X_base_tool.translation().normalized(), Eigen::Vector3d::Zero()).finished();
+    const IkResult r = resolvedRate(model, params, data.J_base_tool, q, V, dt);
+    expectWithinBounds(r);
+    q += r.qd_radps * dt;
+    closest = std::min(closest, (model.qMax() - q).minCoeff());
+  }
+  EXPECT_GE(closest, 0.05 - 1e-12);  // never inside the keep-out band
+  EXPECT_LT(closest, 0.07);          // but pushed up to it
+
+  // Already inside the band: no motion towards the limit, none forced away from it either.
+  q = kTypical;
+  q(0) = model.qMax()(0) - 0.02;
+  computeKinematics(model, data, q);
+  const IkResult r = resolvedRate(model, params, data.J_base_tool, q, Twist::Zero(), dt);
+  EXPECT_EQ(r.qd_upper_radps(0), 0.0);
+  EXPECT_LT(r.qd_lower_radps(0), 0.0);
+}
+
 TEST(Ik, StartsOutsideALimitAndMovesBack) {
   const ArmModel model = ArmModel::lwr4();
   ArmData data;

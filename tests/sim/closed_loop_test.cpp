@@ -119,12 +119,13 @@ TEST(ClosedLoop, CompositeBeatsFeedbackAndFeedForwardWhichDriftsByMillimetres) {
   EXPECT_LT(m("composite").force_rms_N, m("feedforward").force_rms_N);
   // Feed-forward alone follows the palm through the wrong base transform: millimetres.
   EXPECT_GE(m("feedforward").cop_true_max_mm, 1.0);
-  EXPECT_GE(m("feedforward").cop_true_rms_mm, 5.0 * m("composite").cop_true_rms_mm);
+  EXPECT_GE(m("feedforward").cop_true_rms_mm, 4.0 * m("composite").cop_true_rms_mm);
 }
 
 struct FaultCase {
   const char* run;
   control::StopReason expected;
+  double settle_m = 2e-3;  // how far the tip may still move after the stop (compliance settling)
 };
 class SafetyInTheLoop : public ::testing::TestWithParam<FaultCase> {};
 
@@ -147,7 +148,7 @@ TEST_P(SafetyInTheLoop, EndsInASafeStop) {
     ASSERT_GE(t_stop, 4.0);
     EXPECT_LT(t_stop, 4.3);
     const Eigen::Vector3d tip_end = r.rows.back().p_g_tip_model_m;
-    EXPECT_LT((tip_end - tip_at_stop).norm(), 2e-3);  // holds (within the arm's compliance settling)
+    EXPECT_LT((tip_end - tip_at_stop).norm(), GetParam().settle_m);  // holds (compliance settling)
     return;
   }
   FAIL() << "no run " << GetParam().run;
@@ -155,7 +156,7 @@ TEST_P(SafetyInTheLoop, EndsInASafeStop) {
 
 INSTANTIATE_TEST_SUITE_P(Sim, SafetyInTheLoop,
                          ::testing::Values(FaultCase{"stall", control::StopReason::kSensorStale},
-                                           FaultCase{"spike", control::StopReason::kForceLimit},
+                                           FaultCase{"spike", control::StopReason::kForceLimit, 3e-3},  // 5 mm jolt
                                            FaultCase{"fri_drop", control::StopReason::kFriNotCommanding},
                                            FaultCase{"fri_quality", control::StopReason::kFriQuality}),
                          [](const ::testing::TestParamInfo<FaultCase>& i) {

@@ -45,7 +45,15 @@ const char* toString(StopReason r) {
 
 SelfTouchController::SelfTouchController(const ControlSetup& setup, const ControllerConfig& config,
                                          const Plan& plan)
-    : setup_(setup), config_(config), plan_(plan), servo_(config.gains) {}
+    : setup_(setup),
+      config_(config),
+      plan_(plan),
+      palm_ik_(config.palm_ik),
+      finger_ik_(config.finger_ik),
+      servo_(config.gains) {
+  palm_ik_.q_posture_rad = setup.q_rest_palm_rad;
+  finger_ik_.q_posture_rad = setup.q_rest_finger_rad;
+}
 
 void SelfTouchController::reset() {
   servo_.reset();
@@ -104,13 +112,13 @@ Command SelfTouchController::step(const State& s, Duration dt) {
   }
 
   // Forward kinematics of both arms (measured joint angles; the finger through the nominal base).
-  Eigen::Isometry3d X_pb_pe;
-  Matrix67d J_p;
-  setup_.palm_arm.forward(s.palm.q_msr_rad, X_pb_pe, J_p);
+  robot::computeKinematics(setup_.palm_arm, palm_data_, s.palm.q_msr_rad);
+  const Eigen::Isometry3d& X_pb_pe = palm_data_.X_base_flange;
+  const Matrix67d& J_p = palm_data_.J_base_flange;
   const Eigen::Isometry3d X_g_s = X_pb_pe * setup_.X_pe_s;
-  Eigen::Isometry3d X_fb_fe;
-  Matrix67d J_f;
-  setup_.finger_arm.forward(s.finger.q_msr_rad, X_fb_fe, J_f);
+  robot::computeKinematics(setup_.finger_arm, finger_data_, s.finger.q_msr_rad);
+  const Eigen::Isometry3d& X_fb_fe = finger_data_.X_base_flange;
+  const Matrix67d& J_f = finger_data_.J_base_flange;
   const Eigen::Isometry3d X_fb_fc = X_fb_fe * setup_.X_fe_fc;
   const Eigen::Isometry3d X_g_fc = setup_.X_pb_fb * X_fb_fc;
   cmd.X_g_s = X_g_s;
@@ -174,7 +182,7 @@ Command SelfTouchController::step(const State& s, Duration dt) {
   if (phase_ == Phase::kTrack && need_s0_) {
     need_s0_ = false;
     // Start pose of the palm trajectory: where the palm is commanded to be now.
-    X_g_s0_ = setup_.palm_arm.forward(s.palm.q_cmd_rad) * setup_.X_pe_s;
+    X_g_s0_ = robot::flangePose(setup_.palm_arm, s.palm.q_cmd_rad) * setup_.X_pe_s;
   }
   cmd.cop_target_m = target;
 
@@ -197,9 +205,9 @@ Command SelfTouchController::step(const State& s, Duration dt) {
     if (ts.finished && tt > plan_.trajectory.duration() + config_.track_settle_s) {
       enter(plan_.release ? Phase::kRelease : Phase::kDone, s.time_s);
     } else if (tt >= 0.0) {
-      Eigen::Isometry3d X_pb_pe_cmd;
-      Matrix67d J_cmd;
-      setup_.palm_arm.forward(s.palm.q_cmd_rad, X_pb_pe_cmd, J_cmd);
+      robot::computeKinematics(setup_.palm_arm, palm_cmd_data_, s.palm.q_cmd_rad);
+      const Eigen::Isometry3d& X_pb_pe_cmd = palm_cmd_data_.X_base_flange;
+      const Matrix67d& J_cmd = palm_cmd_data_.J_base_flange;
       const Eigen::Isometry3d X_g_s_cmd = X_pb_pe_cmd * setup_.X_pe_s;
       const Eigen::Isometry3d X_g_s_des = X_g_s0_ * ts.X_s0_s;
       Twist V = Twist::Zero();
@@ -208,10 +216,8 @@ Command SelfTouchController::step(const State& s, Duration dt) {
       V.head<3>() += config_.palm_pose_gain_per_s * (X_g_s_des.translation() - X_g_s_cmd.translation());
       V.tail<3>() +=
           config_.palm_pose_gain_per_s * logSO3(X_g_s_des.linear() * X_g_s_cmd.linear().transpose());
-      const Matrix67d J_s = shiftJacobian(J_cmd, X_pb_pe_cmd.translation(), X_g_s_cmd.translation());
-      qd_palm =
-          resolveDls(J_s, V, s.palm.q_cmd_rad, setup_.q_rest_palm_rad, setup_.palm_arm, config_.palm_dls, h)
-              .qd_rad_s;
+      const Matrix67d J_s = robot::shiftJacobian(J_cmd, X_pb_pe_cmd.translation(), X_g_s_cmd.translation());
+      qd_palm = robot::resolvedRate(setup_.palm_arm, palm_ik_, J_s, s.palm.q_cmd_rad, V, h).qd_radps;
     }
   }
 
@@ -253,10 +259,9 @@ Command SelfTouchController::step(const State& s, Duration dt) {
   Twist V_fb_tip;
   V_fb_tip.head<3>() = R_fb_g * V_g_tip.head<3>();
   V_fb_tip.tail<3>() = R_fb_g * V_g_tip.tail<3>();
-  const Matrix67d J_tip = shiftJacobian(J_f, X_fb_fe.translation(), X_fb_fc.translation());
-  const Vector7d qd_finger = resolveDls(J_tip, V_fb_tip, s.finger.q_cmd_rad, setup_.q_rest_finger_rad,
-                                        setup_.finger_arm, config_.finger_dls, h)
-                                 .qd_rad_s;
+  const Matrix67d J_tip = robot::shiftJacobian(J_f, X_fb_fe.translation(), X_fb_fc.translation());
+  const Vector7d qd_finger =
+      robot::resolvedRate(setup_.finger_arm, finger_ik_, J_tip, s.finger.q_cmd_rad, V_fb_tip, h).qd_radps;
 
   cmd.palm_qd_rad_s = qd_palm;
   cmd.finger_qd_rad_s = qd_finger;

@@ -15,12 +15,18 @@ IkResult resolvedRate(const ArmModel& model, const IkParams& params, const Jacob
   const double scale =
       std::isfinite(params.velocity_scale) ? std::clamp(params.velocity_scale, 0.0, 1.0) : 0.0;
   const double margin = std::max(0.0, params.limit_margin_rad);
+  const double keepout = std::isfinite(params.limit_keepout_rad) ? std::max(0.0, params.limit_keepout_rad) : 0.0;
 
   // 1. Bounds for this step.
   for (int i = 0; i < kNumJoints; ++i) {
     const double vmax = scale * model.qdMax()(i);
-    const double to_upper = model.qMax()(i) - q_rad(i);
-    const double to_lower = q_rad(i) - model.qMin()(i);
+    double to_upper = model.qMax()(i) - keepout - q_rad(i);
+    double to_lower = q_rad(i) - model.qMin()(i) - keepout;
+    if (keepout > 0.0) {
+      // Inside the keep-out band: no motion towards the limit (beyond the limit itself: back in).
+      to_upper = std::max(to_upper, std::min(0.0, model.qMax()(i) - q_rad(i)));
+      to_lower = std::max(to_lower, std::min(0.0, q_rad(i) - model.qMin()(i)));
+    }
     double up = vmax;
     double lo = -vmax;
     if (margin > 0.0) {
@@ -145,7 +151,7 @@ constexpr double kDegToRad = std::numbers::pi / 180.0;
 std::set<std::string> ikParamKeys(const std::string& section) {
   std::set<std::string> keys;
   for (const char* k : {"damping_max", "damping_min", "manipulability_threshold", "velocity_scale",
-                        "limit_margin_deg", "posture_gain_1ps", "q_posture_deg"}) {
+                        "limit_margin_deg", "limit_keepout_deg", "posture_gain_1ps", "q_posture_deg"}) {
     keys.insert(key(section, k));
   }
   return keys;
@@ -160,6 +166,8 @@ IkParams loadIkParams(const host::Config& cfg, const std::string& section) {
   p.velocity_scale = cfg.getDouble(key(section, "velocity_scale"), p.velocity_scale, 0.0, 1.0);
   p.limit_margin_rad =
       cfg.getDouble(key(section, "limit_margin_deg"), p.limit_margin_rad / kDegToRad, 0.0, 90.0) * kDegToRad;
+  p.limit_keepout_rad =
+      cfg.getDouble(key(section, "limit_keepout_deg"), p.limit_keepout_rad / kDegToRad, 0.0, 90.0) * kDegToRad;
   p.posture_gain_1ps = cfg.getDouble(key(section, "posture_gain_1ps"), p.posture_gain_1ps, 0.0, 1000.0);
   if (const auto v = cfg.findDoubles(key(section, "q_posture_deg"), kNumJoints)) {
     for (int i = 0; i < kNumJoints; ++i) p.q_posture_rad(i) = (*v)[static_cast<std::size_t>(i)] * kDegToRad;

@@ -63,13 +63,17 @@ void computeJacobians(const ArmModel& /*model*/, ArmData& data) {
 }
 
 Eigen::Isometry3d toolPose(const ArmModel& model, const JointVector& q_rad) {
+  return flangePose(model, q_rad) * model.X_flange_tool();
+}
+
+Eigen::Isometry3d flangePose(const ArmModel& model, const JointVector& q_rad) {
   Eigen::Isometry3d X = Eigen::Isometry3d::Identity();
   Eigen::Isometry3d T;
   for (int i = 0; i < kNumJoints; ++i) {
     dhLink(model, i, q_rad(i), T);
     X = X * T;
   }
-  return X * model.X_flange_tool();
+  return X;
 }
 
 }  // namespace selftouch::robot

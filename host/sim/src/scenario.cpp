@@ -11,6 +11,7 @@
 #include "selftouch/geometry/taxel.hpp"
 #include "selftouch/host/atomic_file.hpp"
 #include "selftouch/host/error.hpp"
+#include "selftouch/robot/ik.hpp"
 #if SELFTOUCH_SIM_FIRMWARE
 #include <map>
 #include <mutex>
@@ -85,7 +86,7 @@ Eigen::Matrix3d sensorOrientation() {
   return R;
 }
 
-bool solveWithSeeds(const control::ArmKinematics& arm, const Eigen::Isometry3d& X_b_e, Vector7d& q_out) {
+bool solveWithSeeds(const robot::ArmModel& arm, const Eigen::Isometry3d& X_b_e, Vector7d& q_out) {
   const double seeds[][7] = {{0.0, 0.6, 0.0, -1.4, 0.0, -0.9, 0.0},
                              {0.0, -0.6, 0.0, 1.4, 0.0, 0.9, 0.0},
                              {0.3, 0.8, 0.0, -1.2, 0.0, -1.0, 0.0},
@@ -96,7 +97,7 @@ bool solveWithSeeds(const control::ArmKinematics& arm, const Eigen::Isometry3d& 
     if (!solveFlangePose(arm, X_b_e, q)) continue;
     double margin = 1e9;
     for (int i = 0; i < control::kArmDof; ++i) {
-      margin = std::min({margin, arm.q_max_rad[i] - q[i], q[i] - arm.q_min_rad[i]});
+      margin = std::min({margin, arm.qMax()(i) - q[i], q[i] - arm.qMin()(i)});
     }
     if (margin > best_margin) {
       best_margin = margin;
@@ -144,8 +145,10 @@ Scenario loadScenario(const host::Config& c) {
              Eigen::Isometry3d::Identity();
   const double stiffness = c.getDouble(k("world.stiffness_Nm_rad"), 1000.0, 10.0, 1e5);
   const double damping = c.getDouble(k("world.damping_ratio"), 0.7, 0.05, 5.0);
-  w.palm_impedance.stiffness_Nm_rad = w.finger_impedance.stiffness_Nm_rad = stiffness;
-  w.palm_impedance.damping_ratio = w.finger_impedance.damping_ratio = damping;
+  for (robot::ImpedanceParams* ip : {&w.palm_impedance, &w.finger_impedance}) {
+    ip->stiffness_Nm_per_rad.setConstant(stiffness);
+    ip->damping_ratio.setConstant(damping);
+  }
   w.foam.ref_force_N = 1.0;
   w.foam.ref_depth_m = c.getDouble(k("world.foam_depth_at_1N_mm"), 0.5, 0.01, 5.0) * kMm;
   w.foam.exponent = c.getDouble(k("world.foam_exponent"), 1.5, 1.0, 3.0);
@@ -194,7 +197,8 @@ Scenario loadScenario(const host::Config& c) {
   cc.contact_lost_timeout_s =
       c.getDouble(k("controller.contact_lost_timeout_s"), cc.contact_lost_timeout_s, 0.0, 10.0);
   cc.sensor_stale_s = c.getDouble(k("controller.sensor_stale_ms"), 20.0, 0.1, 1000.0) * kMm;
-  cc.finger_dls.damping = c.getDouble(k("controller.dls_damping"), cc.finger_dls.damping, 0.0, 1.0);
+  cc.finger_ik.damping_min = cc.finger_ik.damping_max =
+      c.getDouble(k("controller.dls_damping"), cc.finger_ik.damping_max, 0.0, 1.0);
 
   // Motions (shared by the runs).
   const double translation = c.getDouble(k("motion.translation_mm"), 50.0, 0.0, 300.0) * kMm;
@@ -262,11 +266,11 @@ PairSample makePair(const Scenario& sc, double t_s, const Vector7d& q_palm, cons
   p.q_finger_rad = q_finger;
   p.p_s_cop_m = tactile.p_s_cop_m;
   p.force_N = tactile.force_N;
-  const Eigen::Isometry3d X_pb_s = sc.world.palm_arm.forward(q_palm) * sc.world.X_pe_s;
+  const Eigen::Isometry3d X_pb_s = robot::flangePose(sc.world.palm_arm, q_palm) * sc.world.X_pe_s;
   p.p_pb_contact_m = X_pb_s * Eigen::Vector3d(tactile.p_s_cop_m.x(), tactile.p_s_cop_m.y(), 0.0);
   const double depth = sc.world.foam.depthAt(tactile.force_N);
   p.p_fb_contact_m =
-      sc.world.finger_arm.forward(q_finger) * Eigen::Vector3d(0, 0, sc.world.stick_length_m - depth);
+      robot::flangePose(sc.world.finger_arm, q_finger) * Eigen::Vector3d(0, 0, sc.world.stick_length_m - depth);
   return p;
 }
 
@@ -373,17 +377,16 @@ RunResult runScenario(const Scenario& sc, const RunSpec& run, const Eigen::Isome
       if (run.fault == "stall_sensor") channel->setStalled(true);
       if (run.fault == "force_spike") {
         // The palm is jolted 5 mm into the finger (a collision): its command jumps.
-        Eigen::Isometry3d X;
-        control::Matrix67d J;
-        wc.palm_arm.forward(palm_next, X, J);
-        const Eigen::Isometry3d X_g_s = X * wc.X_pe_s;
-        const control::Matrix67d Js = control::shiftJacobian(J, X.translation(), X_g_s.translation());
+        robot::ArmData kin;
+        robot::computeKinematics(wc.palm_arm, kin, palm_next);
+        const Eigen::Isometry3d X_g_s = kin.X_base_flange * wc.X_pe_s;
+        const robot::Jacobian Js =
+            robot::shiftJacobian(kin.J_base_flange, kin.X_base_flange.translation(), X_g_s.translation());
         control::Twist dx = control::Twist::Zero();
         dx.head<3>() = X_g_s.linear().col(2) * 5e-3;
-        control::DlsParams p;
-        p.velocity_fraction = 1e9;
-        p.null_gain_per_s = 0.0;
-        const Vector7d dq = control::resolveDls(Js, dx, palm_next, palm_next, wc.palm_arm, p, 1.0).qd_rad_s;
+        robot::IkParams p;
+        p.damping_min = p.damping_max = 0.01;
+        const Vector7d dq = robot::resolvedRate(wc.palm_arm, p, Js, palm_next, dx, 1.0).qd_radps;
         palm_prev += dq;
         palm_next += dq;
       }

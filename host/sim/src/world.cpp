@@ -3,27 +3,16 @@
 #include <algorithm>
 #include <cmath>
 
-#include "selftouch/control/dls.hpp"
+#include "selftouch/robot/ik.hpp"
 
 namespace selftouch::sim {
 
-ImpedanceArmSim::ImpedanceArmSim(const control::ArmKinematics& kin, const ImpedanceParams& params,
-                                 const Vector7d& q0)
-    : kin_(kin), q_(q0), q_cmd_(q0) {
-  stiffness_.setConstant(params.stiffness_Nm_rad);
-  for (int i = 0; i < control::kArmDof; ++i) {
-    damping_[i] = 2.0 * params.damping_ratio * std::sqrt(params.stiffness_Nm_rad * params.inertia_kgm2[i]);
-    inv_inertia_[i] = 1.0 / params.inertia_kgm2[i];
-  }
-}
-
-void ImpedanceArmSim::step(double dt_s, const Vector7d& tau_ext_Nm) {
-  // Semi-implicit (symplectic) Euler with the damping treated implicitly: stable for the stiff
-  // contact at the physics step used here.
-  const Vector7d tau = stiffness_.cwiseProduct(q_cmd_ - q_) + tau_ext_Nm;
-  const Vector7d denom = Vector7d::Ones() + dt_s * damping_.cwiseProduct(inv_inertia_);
-  qd_ = (qd_ + dt_s * inv_inertia_.cwiseProduct(tau)).cwiseQuotient(denom);
-  q_ += dt_s * qd_;
+robot::ImpedanceParams worldImpedanceDefaults() {
+  robot::ImpedanceParams p;
+  p.stiffness_Nm_per_rad.setConstant(1000.0);
+  p.damping_ratio.setConstant(0.7);
+  p.inertia_kgm2 << 2.0, 2.0, 1.0, 0.8, 0.3, 0.1, 0.05;
+  return p;
 }
 
 double FoamParams::depthAt(double force_N) const {
@@ -31,57 +20,36 @@ double FoamParams::depthAt(double force_N) const {
   return ref_depth_m * std::pow(force_N / ref_force_N, 1.0 / exponent);
 }
 
-World::World(const WorldConfig& config, const Vector7d& q_palm0, const Vector7d& q_finger0)
-    : config_(config),
-      palm_(config.palm_arm, config.palm_impedance, q_palm0),
-      finger_(config.finger_arm, config.finger_impedance, q_finger0) {
-  updateContact(0.0, false);
-}
-
-void World::setCommands(const Vector7d& q_palm_cmd, const Vector7d& q_finger_cmd) {
-  palm_.setCommand(q_palm_cmd);
-  finger_.setCommand(q_finger_cmd);
-}
-
-Eigen::Isometry3d World::X_g_s() const { return palm_.kinematics().forward(palm_.q()) * config_.X_pe_s; }
-
-Eigen::Isometry3d World::X_g_fe() const {
-  return config_.X_pb_fb_true * finger_.kinematics().forward(finger_.q());
-}
-
-void World::updateContact(double h, bool integrate) {
-  Eigen::Isometry3d X_pb_pe;
-  Matrix67d J_p;
-  palm_.kinematics().forward(palm_.q(), X_pb_pe, J_p);
-  Eigen::Isometry3d X_fb_fe;
-  Matrix67d J_f;
-  finger_.kinematics().forward(finger_.q(), X_fb_fe, J_f);
-  const Eigen::Isometry3d X_g_s = X_pb_pe * config_.X_pe_s;
-  const Eigen::Isometry3d X_g_fe = config_.X_pb_fb_true * X_fb_fe;
-  const Eigen::Vector3d p_fe_centre(0.0, 0.0, config_.stick_length_m - config_.tip_radius_m);
+const ContactForces& ContactModel::update(const robot::ArmData& palm, const Vector7d& qd_palm,
+                                          const robot::ArmData& finger, const Vector7d& qd_finger, double dt_s) {
+  const WorldConfig& c = *config_;
+  const Eigen::Isometry3d& X_pb_pe = palm.X_base_flange;
+  const Eigen::Isometry3d& X_fb_fe = finger.X_base_flange;
+  const Eigen::Isometry3d X_g_s = X_pb_pe * c.X_pe_s;
+  const Eigen::Isometry3d X_g_fe = c.X_pb_fb_true * X_fb_fe;
+  const Eigen::Vector3d p_fe_centre(0.0, 0.0, c.stick_length_m - c.tip_radius_m);
+  const Eigen::Vector3d p_fb_centre = X_fb_fe * p_fe_centre;
   const Eigen::Vector3d p_g_centre = X_g_fe * p_fe_centre;
   const Eigen::Vector3d p_s_centre = X_g_s.inverse() * p_g_centre;
-  const double depth = config_.tip_radius_m - p_s_centre.z();
+  const double depth = c.tip_radius_m - p_s_centre.z();
 
-  contact_ = ContactTruth{};
-  contact_.p_s_contact_m = p_s_centre.head<2>();
-  tau_palm_.setZero();
-  tau_finger_.setZero();
-  const double rate = h > 0.0 ? (depth - prev_penetration_m_) / h : 0.0;
+  forces_ = ContactForces{};
+  forces_.truth.p_s_contact_m = p_s_centre.head<2>();
+  const double rate = dt_s > 0.0 ? (depth - prev_penetration_m_) / dt_s : 0.0;
   prev_penetration_m_ = depth;
-  if (depth <= 0.0) return;
+  if (depth <= 0.0) return forces_;
 
-  const FoamParams& foam = config_.foam;
+  const FoamParams& foam = c.foam;
   double fn = foam.ref_force_N * std::pow(depth / foam.ref_depth_m, foam.exponent) + foam.damping_Ns_m * rate;
   fn = std::max(0.0, fn);
   const Eigen::Vector3d n_g = X_g_s.linear().col(2);
   const Eigen::Vector3d p_g_contact = X_g_s * Eigen::Vector3d(p_s_centre.x(), p_s_centre.y(), 0.0);
 
-  // Relative tangential velocity of the tip over the palm surface (friction).
-  const Matrix67d J_f_tip_fb = control::shiftJacobian(J_f, X_fb_fe.translation(), X_fb_fe * p_fe_centre);
-  const Eigen::Vector3d v_g_tip = config_.X_pb_fb_true.linear() * (J_f_tip_fb.topRows<3>() * finger_.qd());
-  const Matrix67d J_p_contact = control::shiftJacobian(J_p, X_pb_pe.translation(), p_g_contact);
-  const Eigen::Vector3d v_g_palm = J_p_contact.topRows<3>() * palm_.qd();
+  // Relative tangential velocity of the tip centre over the palm surface point under it (friction).
+  const robot::Jacobian J_fb_tip = robot::shiftJacobian(finger.J_base_flange, X_fb_fe.translation(), p_fb_centre);
+  const Eigen::Vector3d v_g_tip = c.X_pb_fb_true.linear() * (J_fb_tip.topRows<3>() * qd_finger);
+  const robot::Jacobian J_pb_contact = robot::shiftJacobian(palm.J_base_flange, X_pb_pe.translation(), p_g_contact);
+  const Eigen::Vector3d v_g_palm = J_pb_contact.topRows<3>() * qd_palm;
   Eigen::Vector3d v_rel = v_g_tip - v_g_palm;
   v_rel -= n_g * n_g.dot(v_rel);
   const double speed = v_rel.norm();
@@ -89,20 +57,45 @@ void World::updateContact(double h, bool integrate) {
       -foam.friction_mu * fn * v_rel / std::sqrt(speed * speed + foam.friction_v0_m_s * foam.friction_v0_m_s);
 
   const Eigen::Vector3d f_g_finger = fn * n_g + f_t;
-  contact_.contact = true;
-  contact_.penetration_m = depth;
-  contact_.force_N = fn;
-  contact_.f_g_finger_N = f_g_finger;
-  const Eigen::Vector3d f_fb_finger = config_.X_pb_fb_true.linear().transpose() * f_g_finger;
-  tau_finger_ = J_f_tip_fb.topRows<3>().transpose() * f_fb_finger;
-  tau_palm_ = J_p_contact.topRows<3>().transpose() * (-f_g_finger);
-  (void)integrate;
+  forces_.truth.contact = true;
+  forces_.truth.penetration_m = depth;
+  forces_.truth.force_N = fn;
+  forces_.truth.f_g_finger_N = f_g_finger;
+  // The force on the finger acts at the tip centre, the reaction on the palm at the surface point;
+  // moved to each arm's tool origin (τ = Jᵀ_point f = Jᵀ_tool [f; r × f]).
+  const Eigen::Vector3d f_fb = c.X_pb_fb_true.linear().transpose() * f_g_finger;
+  forces_.F_fb_finger.head<3>() = f_fb;
+  forces_.F_fb_finger.tail<3>() = (p_fb_centre - finger.X_base_tool.translation()).cross(f_fb);
+  forces_.F_pb_palm.head<3>() = -f_g_finger;
+  forces_.F_pb_palm.tail<3>() = (p_g_contact - palm.X_base_tool.translation()).cross(-f_g_finger);
+  return forces_;
 }
 
+World::World(const WorldConfig& config, const Vector7d& q_palm0, const Vector7d& q_finger0)
+    : config_(config),
+      palm_(config_.palm_arm, config_.palm_impedance, q_palm0),
+      finger_(config_.finger_arm, config_.finger_impedance, q_finger0),
+      contact_(config_),
+      q_palm_cmd_(palm_.q()),
+      q_finger_cmd_(finger_.q()) {
+  contact_.update(palm_.kinematics(), palm_.qd(), finger_.kinematics(), finger_.qd(), 0.0);
+}
+
+void World::setCommands(const Vector7d& q_palm_cmd, const Vector7d& q_finger_cmd) {
+  q_palm_cmd_ = q_palm_cmd;
+  q_finger_cmd_ = q_finger_cmd;
+}
+
+Eigen::Isometry3d World::X_g_s() const { return palm_.kinematics().X_base_flange * config_.X_pe_s; }
+
+Eigen::Isometry3d World::X_g_fe() const { return config_.X_pb_fb_true * finger_.kinematics().X_base_flange; }
+
 void World::physicsStep(double h) {
-  updateContact(h, true);
-  palm_.step(h, tau_palm_);
-  finger_.step(h, tau_finger_);
+  const ContactForces& f = contact_.update(palm_.kinematics(), palm_.qd(), finger_.kinematics(), finger_.qd(), h);
+  const robot::Wrench F_palm = f.F_pb_palm;
+  const robot::Wrench F_finger = f.F_fb_finger;
+  palm_.stepWithToolWrench(h, q_palm_cmd_, F_palm);
+  finger_.stepWithToolWrench(h, q_finger_cmd_, F_finger);
   t_s_ += h;
 }
 
@@ -111,28 +104,28 @@ void World::advance(double dt_s) {
   const int n = std::max(1, static_cast<int>(std::ceil(dt_s / config_.max_physics_step_s - 1e-9)));
   const double h = dt_s / n;
   for (int i = 0; i < n; ++i) physicsStep(h);
-  updateContact(0.0, false);
-  prev_penetration_m_ = contact_.penetration_m > 0.0 ? contact_.penetration_m : prev_penetration_m_;
+  contact_.update(palm_.kinematics(), palm_.qd(), finger_.kinematics(), finger_.qd(), 0.0);
 }
 
-bool solveFlangePose(const control::ArmKinematics& arm, const Eigen::Isometry3d& X_b_e_target, Vector7d& q) {
-  control::DlsParams p;
-  p.damping = 0.02;
-  p.null_gain_per_s = 0.0;
-  p.velocity_fraction = 1e9;  // no velocity limit in this offline solve
-  p.limit_margin_rad = 0.1;
-  for (int it = 0; it < 2000; ++it) {
-    Eigen::Isometry3d X;
-    Matrix67d J;
-    arm.forward(q, X, J);
-    Twist e;
-    e.head<3>() = X_b_e_target.translation() - X.translation();
-    e.tail<3>() = control::logSO3(X_b_e_target.linear() * X.linear().transpose());
-    if (e.head<3>().norm() < 1e-10 && e.tail<3>().norm() < 1e-10) return true;
-    const double step = 0.5;
-    q += control::resolveDls(J, e * step, q, q, arm, p, 1.0).qd_rad_s;
-  }
-  return false;
+bool solveFlangePose(const robot::ArmModel& arm, const Eigen::Isometry3d& X_b_e_target, Vector7d& q) {
+  // The flange is the target: solve with a copy of the model whose tool is the flange.
+  robot::ArmModelSpec spec = arm.spec();
+  spec.X_flange_tool = Eigen::Isometry3d::Identity();
+  const robot::ArmModel flange_model(spec);
+  robot::IkParams p;
+  p.damping_min = p.damping_max = 0.02;
+  p.velocity_scale = 1.0;
+  p.limit_keepout_rad = 0.1;  // the start pose keeps 0.1 rad from every limit
+  p.limit_margin_rad = 0.0;
+  robot::PoseIkOptions o;
+  o.gain_1ps = 0.5;  // half the pose error per iteration (dt 1)
+  o.dt_s = 1.0;
+  o.max_iterations = 2000;
+  o.tolerance_m = o.tolerance_rad = 1e-10;
+  robot::ArmData data;
+  const robot::PoseIkResult r = robot::solvePoseIk(flange_model, p, data, X_b_e_target, q, o);
+  q = r.q_rad;
+  return r.position_error_m < 1e-9 && r.orientation_error_rad < 1e-9;
 }
 
 }  // namespace selftouch::sim

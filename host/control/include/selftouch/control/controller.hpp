@@ -14,10 +14,11 @@
 #include <array>
 #include <cstdint>
 
-#include "selftouch/control/arm_kinematics.hpp"
-#include "selftouch/control/dls.hpp"
 #include "selftouch/control/servo.hpp"
 #include "selftouch/control/trajectory.hpp"
+#include "selftouch/robot/arm_model.hpp"
+#include "selftouch/robot/ik.hpp"
+#include "selftouch/robot/kinematics.hpp"
 
 namespace selftouch::control {
 
@@ -37,16 +38,31 @@ const char* toString(StopReason r);
 /// FRI_QUALITY (fri-lwr4.md §2.8).
 enum class FriQuality : std::int8_t { kInvalid = -1, kUnacceptable = 0, kBad = 1, kOk = 2, kPerfect = 3 };
 
-/// Geometry the controller believes (the model): kinematics, tools and the nominal base transform.
+/// Geometry the controller believes (the model): kinematics (host/robot; the flange is the DH
+/// frame 7, the models' tool transforms are not used), tools and the nominal base transform.
 struct ControlSetup {
-  ArmKinematics palm_arm = ArmKinematics::lwr4();
-  ArmKinematics finger_arm = ArmKinematics::lwr4();
+  robot::ArmModel palm_arm = robot::ArmModel::lwr4();
+  robot::ArmModel finger_arm = robot::ArmModel::lwr4();
   Eigen::Isometry3d X_pe_s = Eigen::Isometry3d::Identity();   // sensor frame on the palm flange
   Eigen::Isometry3d X_fe_fc = Eigen::Isometry3d::Identity();  // finger contact frame (stick tip end)
   Eigen::Isometry3d X_pb_fb = Eigen::Isometry3d::Identity();  // nominal finger base in palm base (g = pb)
-  Vector7d q_rest_palm_rad = Vector7d::Zero();
-  Vector7d q_rest_finger_rad = Vector7d::Zero();
+  Vector7d q_rest_palm_rad = Vector7d::Zero();    // the IK's null-space posture (palm)
+  Vector7d q_rest_finger_rad = Vector7d::Zero();  // the IK's null-space posture (finger)
 };
+
+/// The resolved-rate IK settings of the controller's arms (robot::resolvedRate): constant damping
+/// λ = 0.01, null-space pull 0.5/s towards ControlSetup::q_rest_* (q_posture_rad is replaced by
+/// it), half the model's joint speeds, and the joints stay 0.05 rad (2.9°) inside their limits —
+/// outside the FRI command guard's 2° margin.
+inline robot::IkParams controllerIkDefaults() {
+  robot::IkParams p;
+  p.damping_min = p.damping_max = 0.01;
+  p.posture_gain_1ps = 0.5;
+  p.velocity_scale = 0.5;
+  p.limit_keepout_rad = 0.05;
+  p.limit_margin_rad = 0.05;
+  return p;
+}
 
 struct ControllerConfig {
   Variant variant = Variant::kComposite;  // used while tracking (approach/slide are tactile)
@@ -54,8 +70,8 @@ struct ControllerConfig {
   TactileGains gains{};
   double k_orient_per_s = 2.0;  // Eq. 5 gain (tilt)
   double k_roll_per_s = 1.0;    // Eq. 5 gain about the normal
-  DlsParams finger_dls{};
-  DlsParams palm_dls{};
+  robot::IkParams finger_ik = controllerIkDefaults();
+  robot::IkParams palm_ik = controllerIkDefaults();
   double palm_pose_gain_per_s = 10.0;  // drift correction of the palm's commanded pose
   // Phases.
   double approach_speed_m_s = 0.005;
@@ -155,6 +171,11 @@ class SelfTouchController {
   ControlSetup setup_;
   ControllerConfig config_;
   Plan plan_;
+  robot::IkParams palm_ik_;    // config_.palm_ik with the posture q_rest_palm_rad
+  robot::IkParams finger_ik_;  // config_.finger_ik with the posture q_rest_finger_rad
+  robot::ArmData palm_data_;   // kinematics scratch (preallocated; step() does not allocate)
+  robot::ArmData palm_cmd_data_;
+  robot::ArmData finger_data_;
   TactileServo servo_;
   Phase phase_ = Phase::kApproach;
   StopReason stop_reason_ = StopReason::kNone;

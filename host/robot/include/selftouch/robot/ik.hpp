@@ -7,7 +7,10 @@
 //
 //   1. Per-joint velocity bounds for this step: |q̇| ≤ velocity_scale·qd_max, and a velocity damper
 //      near the position limits: inside `limit_margin_rad` of a limit the speed towards it shrinks
-//      linearly to zero at the limit; q + q̇·dt never crosses a limit.
+//      linearly to zero at the limit; q + q̇·dt never crosses a limit. With `limit_keepout_rad` > 0
+//      "the limit" is q_max − keepout (q_min + keepout): the joints stay that far inside the model's
+//      limits (e.g. outside the FRI command guard's margin); a joint already inside the keep-out
+//      band may move away from the limit but not towards it.
 //   2. Damped pseudo-inverse q̇ = q̇₀ + Jᵀ(JJᵀ + λ²I)⁻¹(V − J·q̇₀), where q̇₀ is the secondary
 //      (null-space) task: posture_gain·(q_posture − q). λ grows as the manipulability
 //      w = √det(JJᵀ) drops below `manipulability_threshold` (Nakamura):
@@ -32,12 +35,14 @@ struct IkParams {
   double manipulability_threshold = 0.01;  // w₀ (LWR 4+: w ≈ 0.02–0.1 in typical poses)
   double velocity_scale = 1.0;             // fraction of the model's qd_max that IK may use, (0, 1]
   double limit_margin_rad = 0.1;           // width of the velocity damper zone at each limit
+  double limit_keepout_rad = 0.0;          // the joints stay this far inside the model's limits
   double posture_gain_1ps = 0.0;           // null-space pull towards q_posture (1/s); 0 = off
   JointVector q_posture_rad = JointVector::Zero();
 };
 
 /// Reads IkParams from `section` (all keys optional): damping_max, damping_min,
-/// manipulability_threshold, velocity_scale, limit_margin_deg, posture_gain_1ps, q_posture_deg.
+/// manipulability_threshold, velocity_scale, limit_margin_deg, limit_keepout_deg, posture_gain_1ps,
+/// q_posture_deg.
 IkParams loadIkParams(const host::Config& cfg, const std::string& section);
 std::set<std::string> ikParamKeys(const std::string& section);
 

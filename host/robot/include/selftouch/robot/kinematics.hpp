@@ -41,6 +41,17 @@ inline void computeKinematics(const ArmModel& model, ArmData& data, const JointV
 
 /// X_base_tool at q without an ArmData (convenience; same arithmetic).
 Eigen::Isometry3d toolPose(const ArmModel& model, const JointVector& q_rad);
+/// X_base_flange at q without an ArmData.
+Eigen::Isometry3d flangePose(const ArmModel& model, const JointVector& q_rad);
+
+/// Jacobian of a point Q rigidly attached to the body whose Jacobian J has reference point P (both
+/// points and J in the same frame): the linear rows become J_v − p̂_PQ·J_ω, p_PQ = p_Q − p_P.
+inline Jacobian shiftJacobian(const Jacobian& J_P, const Eigen::Vector3d& p_P, const Eigen::Vector3d& p_Q) {
+  Jacobian J = J_P;
+  const Eigen::Vector3d r = p_Q - p_P;
+  for (int i = 0; i < kNumJoints; ++i) J.col(i).head<3>() -= r.cross(J_P.col(i).tail<3>());
+  return J;
+}
 
 /// Joint torques that balance a wrench applied at the reference point of J:
 /// τ = Jᵀ·F, with F = [f; τ] expressed in the same frame as J and acting at the same point

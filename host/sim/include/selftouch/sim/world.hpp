@@ -1,14 +1,18 @@
 // The closed-loop self-touch world (DESIGN.md §5 "Closed-loop simulator"): two LWR arms in joint
-// impedance, a rigid finger stick with a hemispherical tip held by one, the tactile array on the
-// other's flange, and contact mechanics of the tip pressing the sensor foam.
+// impedance (robot::ImpedanceArm, the same dynamics the FRI simulator runs), a rigid finger stick
+// with a hemispherical tip held by one, the tactile array on the other's flange, and contact
+// mechanics of the tip pressing the sensor foam (ContactModel, shared by the lockstep World and the
+// real-time mode over FRI).
 //
 // Ground truth lives here: the TRUE base transform X_pb_fb (the controller only sees the nominal
 // one, wrong by ≈ 1 cm and ≈ 1°), the true contact point and force. Time is advanced in lockstep
 // by the runner (scenario.hpp); nothing here sleeps or reads a clock.
 #pragma once
 
-#include "selftouch/control/arm_kinematics.hpp"
 #include "selftouch/control/types.hpp"
+#include "selftouch/robot/arm_model.hpp"
+#include "selftouch/robot/impedance_arm.hpp"
+#include "selftouch/robot/kinematics.hpp"
 
 namespace selftouch::sim {
 
@@ -16,34 +20,9 @@ using control::Matrix67d;
 using control::Twist;
 using control::Vector7d;
 
-/// A joint-impedance arm (KRC joint impedance mode): per joint
-///   I q̈ = K (q_cmd − q) − D q̇ + τ_ext,  D = 2 ζ √(K I)
-/// (gravity compensated by the KRC), integrated semi-implicitly.
-struct ImpedanceParams {
-  double stiffness_Nm_rad = 1000.0;  // paper §IV: 1000 Nm/rad
-  double damping_ratio = 0.7;        // paper §IV: 0.7
-  Vector7d inertia_kgm2 = (Vector7d() << 2.0, 2.0, 1.0, 0.8, 0.3, 0.1, 0.05).finished();
-};
-
-class ImpedanceArmSim {
- public:
-  ImpedanceArmSim(const control::ArmKinematics& kin, const ImpedanceParams& params, const Vector7d& q0);
-  void setCommand(const Vector7d& q_cmd) { q_cmd_ = q_cmd; }
-  void step(double dt_s, const Vector7d& tau_ext_Nm);
-  [[nodiscard]] const Vector7d& q() const { return q_; }
-  [[nodiscard]] const Vector7d& qd() const { return qd_; }
-  [[nodiscard]] const Vector7d& qCmd() const { return q_cmd_; }
-  [[nodiscard]] const control::ArmKinematics& kinematics() const { return kin_; }
-
- private:
-  control::ArmKinematics kin_;
-  Vector7d stiffness_;
-  Vector7d damping_;
-  Vector7d inv_inertia_;
-  Vector7d q_;
-  Vector7d qd_ = Vector7d::Zero();
-  Vector7d q_cmd_;
-};
+/// The simulated arms' joint impedance (paper §IV: K = 1000 Nm/rad, ζ = 0.7) with this world's
+/// diagonal joint inertias (2.0, 2.0, 1.0, 0.8, 0.3, 0.1, 0.05 kg·m²).
+robot::ImpedanceParams worldImpedanceDefaults();
 
 /// Foam under a hemispherical tip: F_n = F_ref · (δ/δ_ref)^n + c·δ̇ (δ = penetration), Coulomb
 /// friction smoothed over v0.
@@ -59,14 +38,14 @@ struct FoamParams {
 };
 
 struct WorldConfig {
-  control::ArmKinematics palm_arm = control::ArmKinematics::lwr4();
-  control::ArmKinematics finger_arm = control::ArmKinematics::lwr4();
+  robot::ArmModel palm_arm = robot::ArmModel::lwr4();
+  robot::ArmModel finger_arm = robot::ArmModel::lwr4();
   Eigen::Isometry3d X_pb_fb_true = Eigen::Isometry3d::Identity();
   Eigen::Isometry3d X_pe_s = Eigen::Isometry3d::Identity();  // sensor surface on the palm flange
   double stick_length_m = 0.15;  // flange to the end of the tip, along the flange z axis
   double tip_radius_m = 1.0e-3;  // hemispherical tip (2 mm diameter default)
-  ImpedanceParams palm_impedance{};
-  ImpedanceParams finger_impedance{};
+  robot::ImpedanceParams palm_impedance = worldImpedanceDefaults();
+  robot::ImpedanceParams finger_impedance = worldImpedanceDefaults();
   FoamParams foam{};
   double max_physics_step_s = 1.0 / 3800.0;
 };
@@ -80,17 +59,49 @@ struct ContactTruth {
   Eigen::Vector3d f_g_finger_N = Eigen::Vector3d::Zero();   // total force on the finger tip, frame g
 };
 
+/// The contact's effect on the arms: wrenches [f; τ] at each arm model's tool origin, expressed in
+/// that arm's base — what robot::ImpedanceArm::stepWithToolWrench and fri::SimulatedKrc::
+/// setExternalWrench take (τ_joints = J_base_toolᵀ·F).
+struct ContactForces {
+  ContactTruth truth;
+  robot::Wrench F_pb_palm = robot::Wrench::Zero();
+  robot::Wrench F_fb_finger = robot::Wrench::Zero();
+};
+
+/// Contact mechanics of the stick tip on the palm foam: penetration of the tip sphere below the
+/// sensor surface → normal force (foam law + damping on the penetration rate) + smoothed Coulomb
+/// friction from the relative tangential velocity; equal and opposite on both arms. Pure apart
+/// from the previous penetration it keeps for the rate; allocation-free (real-time safe).
+class ContactModel {
+ public:
+  explicit ContactModel(const WorldConfig& config) : config_(&config) {}
+
+  /// palm / finger: the arms' kinematics (robot::computeKinematics at their true q) and joint
+  /// velocities. dt_s: time since the previous update, for the penetration rate (0: no damping
+  /// term this time). The WorldConfig passed to the constructor must outlive the model.
+  const ContactForces& update(const robot::ArmData& palm, const Vector7d& qd_palm, const robot::ArmData& finger,
+                              const Vector7d& qd_finger, double dt_s);
+  [[nodiscard]] const ContactForces& last() const { return forces_; }
+
+ private:
+  const WorldConfig* config_;
+  ContactForces forces_;
+  double prev_penetration_m_ = 0.0;
+};
+
 class World {
  public:
   World(const WorldConfig& config, const Vector7d& q_palm0, const Vector7d& q_finger0);
+  World(const World&) = delete;  // contact_ points into config_
+  World& operator=(const World&) = delete;
 
   /// Advances the physics by dt (internally sub-stepped to max_physics_step_s).
   void advance(double dt_s);
   void setCommands(const Vector7d& q_palm_cmd, const Vector7d& q_finger_cmd);
 
-  [[nodiscard]] const ImpedanceArmSim& palm() const { return palm_; }
-  [[nodiscard]] const ImpedanceArmSim& finger() const { return finger_; }
-  [[nodiscard]] const ContactTruth& contact() const { return contact_; }
+  [[nodiscard]] const robot::ImpedanceArm& palm() const { return palm_; }
+  [[nodiscard]] const robot::ImpedanceArm& finger() const { return finger_; }
+  [[nodiscard]] const ContactTruth& contact() const { return contact_.last().truth; }
   [[nodiscard]] const WorldConfig& config() const { return config_; }
   [[nodiscard]] double time() const { return t_s_; }
 
@@ -102,21 +113,18 @@ class World {
 
  private:
   void physicsStep(double h);
-  void updateContact(double h, bool integrate);
 
   WorldConfig config_;
-  ImpedanceArmSim palm_;
-  ImpedanceArmSim finger_;
-  ContactTruth contact_;
-  double prev_penetration_m_ = 0.0;
+  robot::ImpedanceArm palm_;
+  robot::ImpedanceArm finger_;
+  ContactModel contact_;
+  Vector7d q_palm_cmd_;
+  Vector7d q_finger_cmd_;
   double t_s_ = 0.0;
-  Vector7d tau_palm_ = Vector7d::Zero();
-  Vector7d tau_finger_ = Vector7d::Zero();
 };
 
-/// Solves the flange pose X_b_e_target by iterated DLS from `seed` (set-up only, not real time).
-/// Returns false if the residual stays above 1e-9 m / rad.
-bool solveFlangePose(const control::ArmKinematics& arm, const Eigen::Isometry3d& X_b_e_target,
-                     Vector7d& q_inout);
+/// Solves the flange pose X_b_e_target by iterated resolved-rate IK (robot::solvePoseIk) from
+/// `q_inout` (set-up only, not real time). Returns false if the residual stays above 1e-9 m / rad.
+bool solveFlangePose(const robot::ArmModel& arm, const Eigen::Isometry3d& X_b_e_target, Vector7d& q_inout);
 
 }  // namespace selftouch::sim
