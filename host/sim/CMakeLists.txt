@@ -1,10 +1,12 @@
 # selftouch::host_sim — the closed-loop self-touch world (two arms, contact mechanics, sensing path)
-# and the scenario runner behind `selftouch sim`.
+# and the scenario runners behind `selftouch sim`: lockstep, and real time through the FRI simulator
+# over UDP (realtime.hpp).
 add_library(selftouch_host_sim STATIC
-  src/world.cpp src/tactile_channel.cpp src/scenario.cpp src/experiment.cpp src/calibration_step.cpp)
+  src/world.cpp src/tactile_channel.cpp src/scenario.cpp src/realtime.cpp src/experiment.cpp
+  src/calibration_step.cpp)
 add_library(selftouch::host_sim ALIAS selftouch_host_sim)
 target_include_directories(selftouch_host_sim PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(selftouch_host_sim PUBLIC selftouch::host_control selftouch::host_base)
+target_link_libraries(selftouch_host_sim PUBLIC selftouch::host_control selftouch::host_fri selftouch::host_base)
 target_compile_definitions(selftouch_host_sim PRIVATE SELFTOUCH_SCENARIO_DIR="${CMAKE_SOURCE_DIR}/scenarios"
                                                    SELFTOUCH_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
 target_compile_options(selftouch_host_sim PRIVATE $<$<CONFIG:Debug>:-O1>)  # see host/control

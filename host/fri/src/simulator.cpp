@@ -356,6 +356,7 @@ void SimulatedKrc::run() {
     m.st.state = m.state;
     m.st.time_s = m.arm.time_s();
     m.st.q_rad = m.arm.q();
+    m.st.qd_radps = m.arm.qd();
     m.st.q_cmd_rad = m.q_cmd;
     m.st.tau_ext_Nm = m.arm.tauExternal();
     m.st.cmd_flags = m.have_cmd ? m.cmd.cmd.cmd_flags : 0;

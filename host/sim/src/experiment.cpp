@@ -12,6 +12,7 @@
 #include "selftouch/host/error.hpp"
 #include "selftouch/host/json.hpp"
 #include "selftouch/sim/calibration_step.hpp"
+#include "selftouch/sim/realtime.hpp"
 
 namespace selftouch::sim {
 namespace {
@@ -49,12 +50,14 @@ ExperimentResult runExperiment(const ExperimentOptions& opt) {
     if (eq == std::string::npos) throw host::ConfigError("--set", 0, o, "expected section.key=value");
     cfg.set(o.substr(0, eq), o.substr(eq + 1));
   }
+  if (opt.realtime) cfg.set("rates.mode", "realtime");
   const Scenario sc = loadScenario(cfg);
   std::filesystem::create_directories(opt.out_dir);
 
   ExperimentResult res;
   res.scenario = sc.name;
   res.out_dir = opt.out_dir;
+  res.realtime = sc.realtime;
   const std::set<std::string> only = splitSet(opt.only_runs);
 
   auto record = [&](RunResult r) {
@@ -73,7 +76,13 @@ ExperimentResult runExperiment(const ExperimentOptions& opt) {
   std::vector<PairSample> heldout_pairs;
   for (const auto& run : sc.runs) {
     if (!only.empty() && only.count(run.name) == 0) continue;
-    RunResult r = runScenario(sc, run, sc.X_pb_fb_nominal);
+    if (opt.stop != nullptr && opt.stop->load()) {
+      res.ok = false;  // interrupted: the remaining runs are skipped
+      break;
+    }
+    RunResult r = sc.realtime ? runScenarioRealtime(sc, run, sc.X_pb_fb_nominal, opt.stop)
+                              : runScenario(sc, run, sc.X_pb_fb_nominal);
+    if (r.realtime && r.realtime->interrupted) res.ok = false;
     for (const auto& p : r.pairs) {
       // Fit on the source run's sampled pairs; every continuous sample of any run is held out.
       if (p.heldout) {
@@ -152,11 +161,61 @@ std::string formatSummary(const ExperimentResult& res) {
 
 std::string plotTool() { return std::string(SELFTOUCH_SOURCE_DIR) + "/tools/plot-run"; }
 
+namespace {
+
+void writeFriArm(host::JsonWriter& j, const FriArmReport& a) {
+  j.key(a.name).beginObject();
+  j.field("reached_command_mode", a.reached_command_mode);
+  j.field("final_client_mode", a.final_client_mode);
+  j.field("client_safe_stop_reason", a.safe_stop_reason);
+  j.field("msr_received", a.msr_received);
+  j.field("cmd_sent", a.cmd_sent);
+  j.field("lost", a.lost);
+  j.field("out_of_order", a.out_of_order);
+  j.field("late_answers", a.late_answers);
+  j.field("stale_commands", a.stale_commands);
+  j.field("guard_rejections", a.guard_rejections);
+  j.field("latency_mean_ms", a.latency_mean_ms);
+  j.field("latency_max_ms", a.latency_max_ms);
+  j.field("msr_interval_max_ms", a.msr_interval_max_ms);
+  j.field("krc_cycles", a.krc_cycles);
+  j.field("krc_answered", a.krc_answered);
+  j.field("krc_late_answers", a.krc_late_answers);
+  j.field("krc_overruns", a.krc_overruns);
+  j.field("krc_fallbacks", a.krc_fallbacks);
+  j.field("krc_final_state", a.krc_final_state);
+  j.field("krc_final_quality", a.krc_final_quality);
+  j.endObject();
+}
+
+void writeRealtime(host::JsonWriter& j, const RealtimeReport& r) {
+  j.key("realtime").beginObject();
+  j.field("fri_period_ms", r.fri_period_s * 1e3);
+  j.field("loop_hz", r.loop_hz);
+  j.field("wall_time_s", r.wall_time_s);
+  j.field("loop_ticks", r.loop_ticks);
+  j.field("loop_overruns", r.loop_overruns);
+  j.field("loop_late_max_ms", r.loop_late_max_ms);
+  j.field("control_cycles", r.control_cycles);
+  j.field("control_overruns", r.control_overruns);
+  j.field("tick_compute_max_ms", r.control_compute_max_ms);
+  j.field("frames", r.frames);
+  j.field("interrupted", r.interrupted);
+  j.key("fri").beginObject();
+  writeFriArm(j, r.palm);
+  writeFriArm(j, r.finger);
+  j.endObject();
+  j.endObject();
+}
+
+}  // namespace
+
 std::string toJson(const ExperimentResult& res) {
   host::JsonWriter j;
   j.beginObject();
   j.field("scenario", res.scenario);
   j.field("out_dir", res.out_dir);
+  j.field("mode", res.realtime ? "realtime" : "lockstep");
   j.field("realtime_factor", res.realtime_factor);
   j.field("sim_time_s", res.sim_time_s);
   j.field("wall_time_s", res.wall_time_s);
@@ -179,6 +238,7 @@ std::string toJson(const ExperimentResult& res) {
     j.field("stop_reason", control::toString(m.stop_reason));
     j.field("sim_time_s", m.sim_time_s);
     j.field("realtime_factor", m.wall_time_s > 0 ? m.sim_time_s / m.wall_time_s : 0.0);
+    if (r.realtime) writeRealtime(j, *r.realtime);
     j.endObject();
   }
   j.endObject();

@@ -177,6 +177,13 @@ Scenario loadScenario(const host::Config& c) {
   sc.control_hz = c.getDouble(k("rates.control_hz"), 250.0, 50.0, 1000.0);
   sc.frame_hz = c.getDouble(k("rates.frame_hz"), 1900.0, 100.0, 10000.0);
   w.max_physics_step_s = 1.0 / c.getDouble(k("rates.physics_hz"), 3800.0, 1000.0, 100000.0);
+  const std::string mode = c.getString(k("rates.mode"), "lockstep");
+  if (mode != "lockstep" && mode != "realtime") {
+    throw host::ConfigError(c.origin(), 0, "rates.mode", "must be 'lockstep' or 'realtime', not '" + mode + "'");
+  }
+  sc.realtime = mode == "realtime";
+  sc.fri_period_s = c.getDouble(k("rates.fri_period_ms"), 4.0, 1.0, 10.0) * 1e-3;
+  sc.loop_hz = c.getDouble(k("rates.realtime_loop_hz"), 2000.0, 250.0, 10000.0);
 
   // Controller.
   control::ControllerConfig& cc = sc.controller;
@@ -247,9 +254,14 @@ Scenario loadScenario(const host::Config& c) {
     r.collect_pairs = c.getBool(k(p + "collect_pairs"), false);
     r.max_time_s = c.getDouble(k(p + "max_time_s"), 200.0, 0.1, 10000.0);
     r.fault = c.getString(k(p + "fault"), "");
-    if (!r.fault.empty() && r.fault != "stall_sensor" && r.fault != "force_spike" && r.fault != "fri_drop" &&
-        r.fault != "fri_quality") {
+    const bool lockstep_fault = r.fault == "force_spike" || r.fault == "fri_drop" || r.fault == "fri_quality";
+    const bool realtime_fault = r.fault == "krc_silent" || r.fault == "krc_monitor";
+    if (!r.fault.empty() && r.fault != "stall_sensor" && !lockstep_fault && !realtime_fault) {
       throw host::ConfigError(c.origin(), 0, p + "fault", "unknown fault '" + r.fault + "'");
+    }
+    if ((sc.realtime && lockstep_fault) || (!sc.realtime && realtime_fault)) {
+      throw host::ConfigError(c.origin(), 0, p + "fault",
+                              "fault '" + r.fault + "' needs rates.mode = " + (sc.realtime ? "lockstep" : "realtime"));
     }
     r.fault_time_s = c.getDouble(k(p + "fault_time_s"), -1.0);
     sc.runs.push_back(r);
@@ -274,7 +286,7 @@ PairSample makePair(const Scenario& sc, double t_s, const Vector7d& q_palm, cons
   return p;
 }
 
-RunResult runScenario(const Scenario& sc, const RunSpec& run, const Eigen::Isometry3d& X_pb_fb_model) {
+RunSetup prepareRun(const Scenario& sc, const RunSpec& run, const Eigen::Isometry3d& X_pb_fb_model) {
   const WorldConfig& wc = sc.world;
   // Initial pose: the palm at its start pose; the finger "manually positioned" (truth) just off
   // the palm, perpendicular, offset from the first target.
@@ -320,7 +332,36 @@ RunResult runScenario(const Scenario& sc, const RunSpec& run, const Eigen::Isome
       throw host::ConfigError(sc.origin, 0, "run." + run.name + ".track", "too many motions");
     }
   }
-  control::SelfTouchController controller(setup, cc, plan);
+  return RunSetup{q_palm0, q_finger0, setup, cc, plan};
+}
+
+LogRow makeLogRow(const control::State& st, const control::Command& cmd, const ContactTruth& truth,
+                  const Eigen::Isometry3d& X_g_s, const Eigen::Vector3d& p_g_tip) {
+  LogRow row;
+  row.t_s = st.time_s;
+  row.phase = cmd.phase;
+  row.contact = st.tactile.contact;
+  row.force_N = st.tactile.force_N;
+  row.force_error_N = cmd.force_error_N;
+  row.cop_error_m = cmd.cop_error_m;
+  row.cop_true_error_m = cmd.cop_target_m - truth.p_s_contact_m;
+  row.true_force_N = truth.force_N;
+  row.motion_index = cmd.motion_index;
+  row.palm_moving = cmd.palm_moving;
+  row.p_g_palm_m = X_g_s.translation();
+  row.r_g_palm_rad = control::logSO3(X_g_s.linear());
+  row.p_g_tip_m = p_g_tip;
+  row.p_g_tip_model_m = cmd.X_g_fc.translation();
+  return row;
+}
+
+RunResult runScenario(const Scenario& sc, const RunSpec& run, const Eigen::Isometry3d& X_pb_fb_model) {
+  const WorldConfig& wc = sc.world;
+  const RunSetup prep = prepareRun(sc, run, X_pb_fb_model);
+  const Vector7d& q_palm0 = prep.q_palm0;
+  const Vector7d& q_finger0 = prep.q_finger0;
+  const control::Plan& plan = prep.plan;
+  control::SelfTouchController controller(prep.control, prep.config, plan);
 
   World world(wc, q_palm0, q_finger0);
   std::unique_ptr<TactileChannel> channel = makeChannel(sc);
@@ -417,24 +458,8 @@ RunResult runScenario(const Scenario& sc, const RunSpec& run, const Eigen::Isome
       }
       cmd_t0 = t;
 
-      LogRow row;
-      row.t_s = t;
-      row.phase = cmd.phase;
-      row.contact = st.tactile.contact;
-      row.force_N = st.tactile.force_N;
-      row.force_error_N = cmd.force_error_N;
-      row.cop_error_m = cmd.cop_error_m;
-      const ContactTruth& truth = world.contact();
-      row.cop_true_error_m = cmd.cop_target_m - truth.p_s_contact_m;
-      row.true_force_N = truth.force_N;
-      row.motion_index = cmd.motion_index;
-      row.palm_moving = cmd.palm_moving;
-      const Eigen::Isometry3d X_g_s = world.X_g_s();
-      row.p_g_palm_m = X_g_s.translation();
-      row.r_g_palm_rad = control::logSO3(X_g_s.linear());
-      row.p_g_tip_m = world.X_g_fe() * world.p_fe_tipEnd();
-      row.p_g_tip_model_m = cmd.X_g_fc.translation();
-      result.rows.push_back(row);
+      result.rows.push_back(
+          makeLogRow(st, cmd, world.contact(), world.X_g_s(), world.X_g_fe() * world.p_fe_tipEnd()));
 
       if (cmd.phase == control::Phase::kTrack && result.metrics.approach_time_s < 0.0) {
         result.metrics.approach_time_s = t;
@@ -471,6 +496,12 @@ RunResult runScenario(const Scenario& sc, const RunSpec& run, const Eigen::Isome
   m.final_phase = controller.phase();
   m.stop_reason = controller.stopReason();
   m.completed = controller.phase() == control::Phase::kDone;
+  summarizeRun(result, dt_ctrl);
+  return result;
+}
+
+void summarizeRun(RunResult& result, double dt_ctrl) {
+  RunMetrics& m = result.metrics;
   double sum_cop2 = 0.0, sum_true2 = 0.0, sum_f2 = 0.0;
   int n_cop = 0;
   for (const auto& r : result.rows) {
@@ -492,7 +523,6 @@ RunResult runScenario(const Scenario& sc, const RunSpec& run, const Eigen::Isome
   if (m.track_samples > 0) m.force_rms_N = std::sqrt(sum_f2 / m.track_samples);
   if (n_cop > 0) m.cop_rms_mm = std::sqrt(sum_cop2 / n_cop);
   if (m.track_samples > 0) m.cop_true_rms_mm = std::sqrt(sum_true2 / m.track_samples);
-  return result;
 }
 
 void writeRunCsv(const std::string& path, const RunResult& run) {

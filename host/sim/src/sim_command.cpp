@@ -1,9 +1,13 @@
-// `selftouch sim --scenario NAME|FILE [--out DIR] [--json] [--set key=value]... [--runs a,b]`
+// `selftouch sim --scenario NAME|FILE [--realtime] [--out DIR] [--json] [--set key=value]... [--runs a,b]`
 //
-// Runs the closed-loop simulation of a scenario (scenarios/NAME.ini) in lockstep simulated time,
+// Runs the closed-loop simulation of a scenario (scenarios/NAME.ini) in lockstep simulated time
+// (or, with --realtime / rates.mode = realtime, in wall-clock time through the FRI simulator and the
+// real FriClient over loopback UDP; Ctrl-C ends the run with both arms holding position),
 // writes one CSV per run into DIR, prints a table and, with --json, as its LAST line one JSON object:
 //   {"scenario":…, "realtime_factor":…, "runs": {NAME: {"cop_rms_mm":…, "cop_max_mm":…,
 //    "force_rms_N":…, …}, …}, "calibration": {…}}
+#include <atomic>
+#include <csignal>
 #include <cstdio>
 #include <filesystem>
 #include <string>
@@ -14,13 +18,45 @@
 
 namespace {
 
+std::atomic<bool> g_stop{false};
+// First Ctrl-C: end the run safely (real time: both arms hold) and skip the remaining runs; a second
+// one: the default action.
+extern "C" void onSigint(int sig) {
+  if (g_stop.exchange(true)) {
+    std::signal(sig, SIG_DFL);
+    std::raise(sig);
+  }
+}
+
+/// SIGINT/SIGTERM → g_stop for the lifetime of the object (restores the previous handlers).
+class StopOnSignal {
+ public:
+  StopOnSignal() {
+    struct sigaction sa {};
+    sa.sa_handler = onSigint;
+    sigemptyset(&sa.sa_mask);
+    sigaction(SIGINT, &sa, &old_int_);
+    sigaction(SIGTERM, &sa, &old_term_);
+  }
+  ~StopOnSignal() {
+    sigaction(SIGINT, &old_int_, nullptr);
+    sigaction(SIGTERM, &old_term_, nullptr);
+  }
+  StopOnSignal(const StopOnSignal&) = delete;
+  StopOnSignal& operator=(const StopOnSignal&) = delete;
+
+ private:
+  struct sigaction old_int_ {};
+  struct sigaction old_term_ {};
+};
+
 int runSim(int argc, char** argv) {
   using namespace selftouch;
-  app::Args args(argc, argv, {"json", "help", "quiet"}, {"scenario", "out", "set", "runs"});
+  app::Args args(argc, argv, {"json", "help", "quiet", "realtime"}, {"scenario", "out", "set", "runs"});
   if (!args.error().empty() || args.flag("help")) {
     std::fprintf(
         args.flag("help") ? stdout : stderr,
-        "usage: selftouch sim --scenario NAME|FILE [--out DIR] [--json] [--set section.key=value]... "
+        "usage: selftouch sim --scenario NAME|FILE [--realtime] [--out DIR] [--json] [--set section.key=value]... "
         "[--runs a,b]\n%s",
         args.error().empty() ? "" : ("error: " + args.error() + "\n").c_str());
     return args.flag("help") ? 0 : 2;
@@ -31,6 +67,9 @@ int runSim(int argc, char** argv) {
   opt.overrides = args.options("set");
   opt.only_runs = args.option("runs", "");
   opt.log = !args.flag("quiet");
+  opt.realtime = args.flag("realtime");
+  opt.stop = &g_stop;
+  const StopOnSignal stop_on_signal;
   const sim::ExperimentResult result = sim::runExperiment(opt);
   std::printf("%s", sim::formatSummary(result).c_str());
   if (args.flag("json")) std::printf("%s\n", sim::toJson(result).c_str());

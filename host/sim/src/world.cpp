@@ -35,13 +35,11 @@ const ContactForces& ContactModel::update(const robot::ArmData& palm, const Vect
 
   forces_ = ContactForces{};
   forces_.truth.p_s_contact_m = p_s_centre.head<2>();
-  const double rate = dt_s > 0.0 ? (depth - prev_penetration_m_) / dt_s : 0.0;
+  double rate = dt_s > 0.0 ? (depth - prev_penetration_m_) / dt_s : 0.0;
   prev_penetration_m_ = depth;
   if (depth <= 0.0) return forces_;
 
   const FoamParams& foam = c.foam;
-  double fn = foam.ref_force_N * std::pow(depth / foam.ref_depth_m, foam.exponent) + foam.damping_Ns_m * rate;
-  fn = std::max(0.0, fn);
   const Eigen::Vector3d n_g = X_g_s.linear().col(2);
   const Eigen::Vector3d p_g_contact = X_g_s * Eigen::Vector3d(p_s_centre.x(), p_s_centre.y(), 0.0);
 
@@ -51,6 +49,9 @@ const ContactForces& ContactModel::update(const robot::ArmData& palm, const Vect
   const robot::Jacobian J_pb_contact = robot::shiftJacobian(palm.J_base_flange, X_pb_pe.translation(), p_g_contact);
   const Eigen::Vector3d v_g_palm = J_pb_contact.topRows<3>() * qd_palm;
   Eigen::Vector3d v_rel = v_g_tip - v_g_palm;
+  if (rate_ == Rate::kJointVelocities) rate = -n_g.dot(v_rel);
+  double fn = foam.ref_force_N * std::pow(depth / foam.ref_depth_m, foam.exponent) + foam.damping_Ns_m * rate;
+  fn = std::max(0.0, fn);
   v_rel -= n_g * n_g.dot(v_rel);
   const double speed = v_rel.norm();
   const Eigen::Vector3d f_t =

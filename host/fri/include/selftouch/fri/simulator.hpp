@@ -97,6 +97,7 @@ struct SimulatedKrcStatus {
   IntfStatistics stat;
   double time_s = 0.0;
   robot::JointVector q_rad = robot::JointVector::Zero();
+  robot::JointVector qd_radps = robot::JointVector::Zero();   // the simulated arm's joint velocity
   robot::JointVector q_cmd_rad = robot::JointVector::Zero();  // the command applied last cycle
   robot::JointVector tau_ext_Nm = robot::JointVector::Zero();
   std::uint32_t cmd_flags = 0;

@@ -3,6 +3,7 @@
 // calibrated model. Used by `selftouch sim` and `selftouch demo`.
 #pragma once
 
+#include <atomic>
 #include <optional>
 #include <string>
 #include <vector>
@@ -17,6 +18,8 @@ struct ExperimentOptions {
   std::vector<std::string> overrides;  // "section.key=value"
   std::string only_runs;               // comma list; empty = all
   bool log = true;                     // progress on stderr
+  bool realtime = false;               // rates.mode = realtime (FRI simulator over UDP)
+  const std::atomic<bool>* stop = nullptr;  // real time: set (e.g. by SIGINT) to end the run safely
 };
 
 struct CalibrationOutcome {
@@ -41,6 +44,7 @@ struct CalibrationOutcome {
 struct ExperimentResult {
   std::string scenario;
   std::string out_dir;
+  bool realtime = false;
   std::vector<RunResult> runs;  // rows dropped after the CSVs are written
   std::vector<std::string> csv_paths;
   double sim_time_s = 0.0;

@@ -11,11 +11,13 @@
 #pragma once
 
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
 #include "selftouch/control/controller.hpp"
 #include "selftouch/host/config.hpp"
+#include "selftouch/sim/realtime_report.hpp"
 #include "selftouch/sim/tactile_channel.hpp"
 #include "selftouch/sim/world.hpp"
 
@@ -41,7 +43,10 @@ struct RunSpec {
   bool collect_pairs = false;  // sample calibration contact pairs while tracking
   double max_time_s = 120.0;
   // Fault injection (safety tests): at fault_time_s (simulated, from the run start) …
-  std::string fault;  // "", "stall_sensor", "force_spike", "fri_drop", "fri_quality"
+  // lockstep: "", "stall_sensor", "force_spike", "fri_drop", "fri_quality";
+  // real time: "", "stall_sensor", "krc_silent" (the finger's KRC stops sending), "krc_monitor"
+  // (the finger's drives lose power: the KRC drops to monitor mode)
+  std::string fault;
   double fault_time_s = -1.0;
 };
 
@@ -58,6 +63,10 @@ struct Scenario {
   std::uint64_t seed = 1;
   double control_hz = 250.0;
   double frame_hz = 1900.0;
+  // rates.mode = realtime: wall-clock time through the FRI simulator over UDP (realtime.hpp).
+  bool realtime = false;
+  double fri_period_s = 0.004;  // rates.fri_period_ms (the simulated KRCs' friOpen period)
+  double loop_hz = 2000.0;      // rates.realtime_loop_hz (contact + sensing + control loop)
   control::ControllerConfig controller{};
   double motion_pause_s = 0.5;
   std::vector<RunSpec> runs;
@@ -131,7 +140,27 @@ struct RunResult {
   RunMetrics metrics;
   std::vector<LogRow> rows;
   std::vector<PairSample> pairs;
+  std::optional<RealtimeReport> realtime;  // real-time runs only
 };
+
+/// Everything a run starts from (shared by the lockstep and the real-time runner): the initial
+/// joint angles (palm at its start pose, finger just off the palm), the controller's model, its
+/// configuration and plan. Throws ConfigError if a start pose is not reachable.
+struct RunSetup {
+  control::Vector7d q_palm0 = control::Vector7d::Zero();
+  control::Vector7d q_finger0 = control::Vector7d::Zero();
+  control::ControlSetup control;
+  control::ControllerConfig config;
+  control::Plan plan;
+};
+RunSetup prepareRun(const Scenario& scenario, const RunSpec& run, const Eigen::Isometry3d& X_pb_fb_model);
+
+/// One CSV row from a control cycle: the controller's view, the truth (contact, X_g_s, tip end).
+LogRow makeLogRow(const control::State& state, const control::Command& cmd, const ContactTruth& truth,
+                  const Eigen::Isometry3d& X_g_s_true, const Eigen::Vector3d& p_g_tip_true);
+
+/// The run metrics over the rows' tracking phase (docs/experiments.md); dt_ctrl_s per row.
+void summarizeRun(RunResult& result, double dt_ctrl_s);
 
 /// Runs one run of the scenario with the given model of the base transform.
 RunResult runScenario(const Scenario& scenario, const RunSpec& run, const Eigen::Isometry3d& X_pb_fb_model);

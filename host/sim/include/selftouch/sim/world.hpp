@@ -74,7 +74,12 @@ struct ContactForces {
 /// from the previous penetration it keeps for the rate; allocation-free (real-time safe).
 class ContactModel {
  public:
-  explicit ContactModel(const WorldConfig& config) : config_(&config) {}
+  /// Where the foam damping's penetration rate δ̇ comes from: the change of δ since the previous
+  /// update (lockstep, every physics sub-step), or the arms' joint velocities, δ̇ = −n·(v_tip −
+  /// v_palm) (real-time mode, where the two arms' states arrive asynchronously).
+  enum class Rate { kFiniteDifference, kJointVelocities };
+  explicit ContactModel(const WorldConfig& config, Rate rate = Rate::kFiniteDifference)
+      : config_(&config), rate_(rate) {}
 
   /// palm / finger: the arms' kinematics (robot::computeKinematics at their true q) and joint
   /// velocities. dt_s: time since the previous update, for the penetration rate (0: no damping
@@ -85,6 +90,7 @@ class ContactModel {
 
  private:
   const WorldConfig* config_;
+  Rate rate_;
   ContactForces forces_;
   double prev_penetration_m_ = 0.0;
 };
