@@ -60,7 +60,7 @@ endfunction()
 # selftouch_add_test(NAME SOURCES a.cpp b.cpp LIBS x y LABELS unit fil)
 # One GoogleTest executable, its tests registered with CTest individually.
 function(selftouch_add_test name)
-  cmake_parse_arguments(T "" "TIMEOUT" "SOURCES;LIBS;LABELS" ${ARGN})
+  cmake_parse_arguments(T "RUN_SERIAL" "TIMEOUT" "SOURCES;LIBS;LABELS" ${ARGN})
   add_executable(${name} ${T_SOURCES})
   target_link_libraries(${name} PRIVATE ${T_LIBS} GTest::gtest GTest::gmock GTest::gtest_main
                                         selftouch::warnings selftouch::sanitizers)
@@ -71,8 +71,14 @@ function(selftouch_add_test name)
     set(T_LABELS unit)
   endif()
   include(GoogleTest)
+  set(serial FALSE)
+  if(T_RUN_SERIAL)
+    set(serial TRUE)  # timing-sensitive (real sockets, wall-clock loops): never beside other tests
+  endif()
+  # LABELS last: gtest_discover_tests (CMake 3.25) flattens a list value, so only the first label of
+  # several arrives — the properties before it must not be shifted out of place.
   gtest_discover_tests(${name}
-    PROPERTIES LABELS "${T_LABELS}" TIMEOUT ${T_TIMEOUT}
+    PROPERTIES TIMEOUT ${T_TIMEOUT} RUN_SERIAL ${serial} LABELS "${T_LABELS}"
     DISCOVERY_TIMEOUT 60)
 endfunction()
 

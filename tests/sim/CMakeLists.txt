@@ -3,3 +3,11 @@ selftouch_add_test(test_sim
   LIBS selftouch::host_sim
   LABELS sim)
 target_compile_definitions(test_sim PRIVATE SELFTOUCH_SCENARIO_DIR="${CMAKE_SOURCE_DIR}/scenarios")
+# The closed loop in real time through the FRI simulator and the real FriClient over loopback UDP.
+selftouch_add_test(test_sim_realtime
+  SOURCES realtime_test.cpp
+  LIBS selftouch::host_sim
+  LABELS fri
+  TIMEOUT 120
+  RUN_SERIAL)
+target_compile_definitions(test_sim_realtime PRIVATE SELFTOUCH_SCENARIO_DIR="${CMAKE_SOURCE_DIR}/scenarios")
