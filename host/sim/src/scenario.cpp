@@ -14,6 +14,7 @@
 #include "selftouch/geometry/taxel.hpp"
 #include "selftouch/host/atomic_file.hpp"
 #include "selftouch/host/error.hpp"
+#include "selftouch/robot/ik.hpp"
 #include "selftouch/sim/firmware_channel.hpp"
 
 #ifndef SELFTOUCH_SCENARIO_DIR
@@ -83,7 +84,7 @@ Eigen::Matrix3d sensorOrientation() {
   return R;
 }
 
-bool solveWithSeeds(const control::ArmKinematics& arm, const Eigen::Isometry3d& X_b_e, Vector7d& q_out) {
+bool solveWithSeeds(const robot::ArmModel& arm, const Eigen::Isometry3d& X_b_e, Vector7d& q_out) {
   const double seeds[][7] = {{0.0, 0.6, 0.0, -1.4, 0.0, -0.9, 0.0},
                              {0.0, -0.6, 0.0, 1.4, 0.0, 0.9, 0.0},
                              {0.3, 0.8, 0.0, -1.2, 0.0, -1.0, 0.0},
@@ -94,7 +95,7 @@ bool solveWithSeeds(const control::ArmKinematics& arm, const Eigen::Isometry3d& 
     if (!solveFlangePose(arm, X_b_e, q)) continue;
     double margin = 1e9;
     for (int i = 0; i < control::kArmDof; ++i) {
-      margin = std::min({margin, arm.q_max_rad[i] - q[i], q[i] - arm.q_min_rad[i]});
+      margin = std::min({margin, arm.qMax()(i) - q[i], q[i] - arm.qMin()(i)});
     }
     if (margin > best_margin) {
       best_margin = margin;
@@ -142,8 +143,10 @@ Scenario loadScenario(const host::Config& c) {
              Eigen::Isometry3d::Identity();
   const double stiffness = c.getDouble(k("world.stiffness_Nm_rad"), 1000.0, 10.0, 1e5);
   const double damping = c.getDouble(k("world.damping_ratio"), 0.7, 0.05, 5.0);
-  w.palm_impedance.stiffness_Nm_rad = w.finger_impedance.stiffness_Nm_rad = stiffness;
-  w.palm_impedance.damping_ratio = w.finger_impedance.damping_ratio = damping;
+  for (robot::ImpedanceParams* ip : {&w.palm_impedance, &w.finger_impedance}) {
+    ip->stiffness_Nm_per_rad.setConstant(stiffness);
+    ip->damping_ratio.setConstant(damping);
+  }
   w.foam.ref_force_N = 1.0;
   w.foam.ref_depth_m = c.getDouble(k("world.foam_depth_at_1N_mm"), 0.5, 0.01, 5.0) * kMm;
   w.foam.exponent = c.getDouble(k("world.foam_exponent"), 1.5, 1.0, 3.0);
@@ -172,6 +175,13 @@ Scenario loadScenario(const host::Config& c) {
   sc.control_hz = c.getDouble(k("rates.control_hz"), 250.0, 50.0, 1000.0);
   sc.frame_hz = c.getDouble(k("rates.frame_hz"), 1900.0, 100.0, 10000.0);
   w.max_physics_step_s = 1.0 / c.getDouble(k("rates.physics_hz"), 3800.0, 1000.0, 100000.0);
+  const std::string mode = c.getString(k("rates.mode"), "lockstep");
+  if (mode != "lockstep" && mode != "realtime") {
+    throw host::ConfigError(c.origin(), 0, "rates.mode", "must be 'lockstep' or 'realtime', not '" + mode + "'");
+  }
+  sc.realtime = mode == "realtime";
+  sc.fri_period_s = c.getDouble(k("rates.fri_period_ms"), 4.0, 1.0, 10.0) * 1e-3;
+  sc.loop_hz = c.getDouble(k("rates.realtime_loop_hz"), 2000.0, 250.0, 10000.0);
 
   // Controller.
   control::ControllerConfig& cc = sc.controller;
@@ -192,7 +202,8 @@ Scenario loadScenario(const host::Config& c) {
   cc.contact_lost_timeout_s =
       c.getDouble(k("controller.contact_lost_timeout_s"), cc.contact_lost_timeout_s, 0.0, 10.0);
   cc.sensor_stale_s = c.getDouble(k("controller.sensor_stale_ms"), 20.0, 0.1, 1000.0) * kMm;
-  cc.finger_dls.damping = c.getDouble(k("controller.dls_damping"), cc.finger_dls.damping, 0.0, 1.0);
+  cc.finger_ik.damping_min = cc.finger_ik.damping_max =
+      c.getDouble(k("controller.dls_damping"), cc.finger_ik.damping_max, 0.0, 1.0);
 
   // Motions (shared by the runs).
   const double translation = c.getDouble(k("motion.translation_mm"), 50.0, 0.0, 300.0) * kMm;
@@ -242,9 +253,14 @@ Scenario loadScenario(const host::Config& c) {
     r.collect_pairs = c.getBool(k(p + "collect_pairs"), false);
     r.max_time_s = c.getDouble(k(p + "max_time_s"), 200.0, 0.1, 10000.0);
     r.fault = c.getString(k(p + "fault"), "");
-    if (!r.fault.empty() && r.fault != "stall_sensor" && r.fault != "force_spike" && r.fault != "fri_drop" &&
-        r.fault != "fri_quality") {
+    const bool lockstep_fault = r.fault == "force_spike" || r.fault == "fri_drop" || r.fault == "fri_quality";
+    const bool realtime_fault = r.fault == "krc_silent" || r.fault == "krc_monitor";
+    if (!r.fault.empty() && r.fault != "stall_sensor" && !lockstep_fault && !realtime_fault) {
       throw host::ConfigError(c.origin(), 0, p + "fault", "unknown fault '" + r.fault + "'");
+    }
+    if ((sc.realtime && lockstep_fault) || (!sc.realtime && realtime_fault)) {
+      throw host::ConfigError(c.origin(), 0, p + "fault",
+                              "fault '" + r.fault + "' needs rates.mode = " + (sc.realtime ? "lockstep" : "realtime"));
     }
     r.fault_time_s = c.getDouble(k(p + "fault_time_s"), -1.0);
     sc.runs.push_back(r);
@@ -264,11 +280,11 @@ calib::ContactPair makePair(const Scenario& sc, double t_s, const Vector7d& q_pa
   }
   p.p_s_cop_m = tactile.p_s_cop_m;
   p.force_N = tactile.force_N;
-  const Eigen::Isometry3d X_pb_s = sc.world.palm_arm.forward(q_palm) * sc.world.X_pe_s;
+  const Eigen::Isometry3d X_pb_s = robot::flangePose(sc.world.palm_arm, q_palm) * sc.world.X_pe_s;
   p.p_pb_contact_m = X_pb_s * Eigen::Vector3d(tactile.p_s_cop_m.x(), tactile.p_s_cop_m.y(), 0.0);
   const double depth = sc.world.foam.depthAt(tactile.force_N);
   p.p_fb_contact_m =
-      sc.world.finger_arm.forward(q_finger) * Eigen::Vector3d(0, 0, sc.world.stick_length_m - depth);
+      robot::flangePose(sc.world.finger_arm, q_finger) * Eigen::Vector3d(0, 0, sc.world.stick_length_m - depth);
   return p;
 }
 
@@ -293,7 +309,7 @@ std::string phaseLabel(const RunSpec& run, const control::Plan& plan, int motion
 
 }  // namespace
 
-RunResult runScenario(const Scenario& sc, const RunSpec& run, const Eigen::Isometry3d& X_pb_fb_model) {
+RunSetup prepareRun(const Scenario& sc, const RunSpec& run, const Eigen::Isometry3d& X_pb_fb_model) {
   const WorldConfig& wc = sc.world;
   // Initial pose: the palm at its start pose; the finger "manually positioned" (truth) just off
   // the palm, perpendicular, offset from the first target.
@@ -339,7 +355,36 @@ RunResult runScenario(const Scenario& sc, const RunSpec& run, const Eigen::Isome
       throw host::ConfigError(sc.origin, 0, "run." + run.name + ".track", "too many motions");
     }
   }
-  control::SelfTouchController controller(setup, cc, plan);
+  return RunSetup{q_palm0, q_finger0, setup, cc, plan};
+}
+
+LogRow makeLogRow(const control::State& st, const control::Command& cmd, const ContactTruth& truth,
+                  const Eigen::Isometry3d& X_g_s, const Eigen::Vector3d& p_g_tip) {
+  LogRow row;
+  row.t_s = st.time_s;
+  row.phase = cmd.phase;
+  row.contact = st.tactile.contact;
+  row.force_N = st.tactile.force_N;
+  row.force_error_N = cmd.force_error_N;
+  row.cop_error_m = cmd.cop_error_m;
+  row.cop_true_error_m = cmd.cop_target_m - truth.p_s_contact_m;
+  row.true_force_N = truth.force_N;
+  row.motion_index = cmd.motion_index;
+  row.palm_moving = cmd.palm_moving;
+  row.p_g_palm_m = X_g_s.translation();
+  row.r_g_palm_rad = control::logSO3(X_g_s.linear());
+  row.p_g_tip_m = p_g_tip;
+  row.p_g_tip_model_m = cmd.X_g_fc.translation();
+  return row;
+}
+
+RunResult runScenario(const Scenario& sc, const RunSpec& run, const Eigen::Isometry3d& X_pb_fb_model) {
+  const WorldConfig& wc = sc.world;
+  const RunSetup prep = prepareRun(sc, run, X_pb_fb_model);
+  const Vector7d& q_palm0 = prep.q_palm0;
+  const Vector7d& q_finger0 = prep.q_finger0;
+  const control::Plan& plan = prep.plan;
+  control::SelfTouchController controller(prep.control, prep.config, plan);
 
   World world(wc, q_palm0, q_finger0);
   std::unique_ptr<TactileChannel> channel = makeChannel(sc);
@@ -393,17 +438,16 @@ RunResult runScenario(const Scenario& sc, const RunSpec& run, const Eigen::Isome
       if (run.fault == "stall_sensor") channel->setStalled(true);
       if (run.fault == "force_spike") {
         // The palm is jolted 5 mm into the finger (a collision): its command jumps.
-        Eigen::Isometry3d X;
-        control::Matrix67d J;
-        wc.palm_arm.forward(palm_next, X, J);
-        const Eigen::Isometry3d X_g_s = X * wc.X_pe_s;
-        const control::Matrix67d Js = control::shiftJacobian(J, X.translation(), X_g_s.translation());
+        robot::ArmData kin;
+        robot::computeKinematics(wc.palm_arm, kin, palm_next);
+        const Eigen::Isometry3d X_g_s = kin.X_base_flange * wc.X_pe_s;
+        const robot::Jacobian Js =
+            robot::shiftJacobian(kin.J_base_flange, kin.X_base_flange.translation(), X_g_s.translation());
         control::Twist dx = control::Twist::Zero();
         dx.head<3>() = X_g_s.linear().col(2) * 5e-3;
-        control::DlsParams p;
-        p.velocity_fraction = 1e9;
-        p.null_gain_per_s = 0.0;
-        const Vector7d dq = control::resolveDls(Js, dx, palm_next, palm_next, wc.palm_arm, p, 1.0).qd_rad_s;
+        robot::IkParams p;
+        p.damping_min = p.damping_max = 0.01;
+        const Vector7d dq = robot::resolvedRate(wc.palm_arm, p, Js, palm_next, dx, 1.0).qd_radps;
         palm_prev += dq;
         palm_next += dq;
       }
@@ -434,24 +478,8 @@ RunResult runScenario(const Scenario& sc, const RunSpec& run, const Eigen::Isome
       }
       cmd_t0 = t;
 
-      LogRow row;
-      row.t_s = t;
-      row.phase = cmd.phase;
-      row.contact = st.tactile.contact;
-      row.force_N = st.tactile.force_N;
-      row.force_error_N = cmd.force_error_N;
-      row.cop_error_m = cmd.cop_error_m;
-      const ContactTruth& truth = world.contact();
-      row.cop_true_error_m = cmd.cop_target_m - truth.p_s_contact_m;
-      row.true_force_N = truth.force_N;
-      row.motion_index = cmd.motion_index;
-      row.palm_moving = cmd.palm_moving;
-      const Eigen::Isometry3d X_g_s = world.X_g_s();
-      row.p_g_palm_m = X_g_s.translation();
-      row.r_g_palm_rad = control::logSO3(X_g_s.linear());
-      row.p_g_tip_m = world.X_g_fe() * world.p_fe_tipEnd();
-      row.p_g_tip_model_m = cmd.X_g_fc.translation();
-      result.rows.push_back(row);
+      result.rows.push_back(
+          makeLogRow(st, cmd, world.contact(), world.X_g_s(), world.X_g_fe() * world.p_fe_tipEnd()));
 
       if (cmd.phase == control::Phase::kTrack && result.metrics.approach_time_s < 0.0) {
         result.metrics.approach_time_s = t;
@@ -494,6 +522,12 @@ RunResult runScenario(const Scenario& sc, const RunSpec& run, const Eigen::Isome
   m.final_phase = controller.phase();
   m.stop_reason = controller.stopReason();
   m.completed = controller.phase() == control::Phase::kDone;
+  summarizeRun(result, dt_ctrl);
+  return result;
+}
+
+void summarizeRun(RunResult& result, double dt_ctrl) {
+  RunMetrics& m = result.metrics;
   double sum_cop2 = 0.0, sum_true2 = 0.0, sum_f2 = 0.0;
   int n_cop = 0;
   for (const auto& r : result.rows) {
@@ -515,7 +549,6 @@ RunResult runScenario(const Scenario& sc, const RunSpec& run, const Eigen::Isome
   if (m.track_samples > 0) m.force_rms_N = std::sqrt(sum_f2 / m.track_samples);
   if (n_cop > 0) m.cop_rms_mm = std::sqrt(sum_cop2 / n_cop);
   if (m.track_samples > 0) m.cop_true_rms_mm = std::sqrt(sum_true2 / m.track_samples);
-  return result;
 }
 
 void writeRunCsv(const std::string& path, const RunResult& run) {
