@@ -1,4 +1,5 @@
-# selftouch::host_base — what every host layer shares: the exception hierarchy at API edges,
+# selftouch::host_base — what every host layer shares: the exception hierarchy at API edges, the
+# single-writer seqlock for latest-value hand-offs between threads,
 # the configuration reader (errors name file, line and key) and a small JSON writer.
 add_library(selftouch_host_base STATIC src/config.cpp src/json.cpp src/atomic_file.cpp)
 add_library(selftouch::host_base ALIAS selftouch_host_base)

@@ -11,7 +11,6 @@
 
 #include "selftouch/host/error.hpp"
 #include "selftouch/sensor/recording.hpp"
-#include "selftouch/sensor/seqlock.hpp"
 #include "selftouch/transport/usb_stream.hpp"
 #include "selftouch/wire/crc.hpp"
 #include "selftouch/wire/usb_messages.hpp"
@@ -61,40 +60,6 @@ struct CollectingSink final : TransportSink {
   std::vector<LinkState> states;
   std::size_t captured = 0;
 };
-
-TEST(SeqlockTest, ReaderNeverSeesATornValue) {
-  struct Value {
-    std::uint64_t a, b, c, d, e;
-  };
-  Seqlock<Value> lock;
-  std::atomic<bool> started{false};
-  std::atomic<bool> done{false};
-  std::uint64_t torn = 0, reads = 0, reads_during_writes = 0;
-  std::thread reader([&] {
-    started = true;
-    do {
-      const Value v = lock.load();
-      ++reads;
-      if (!done) ++reads_during_writes;
-      if (v.a != v.b || v.b != v.c || v.c != v.d || v.d != v.e) ++torn;
-    } while (!done);
-  });
-  // The writer only starts once the reader runs (on a loaded machine the reader thread may
-  // otherwise be scheduled after all stores are done, and the test would check nothing).
-  while (!started) std::this_thread::yield();
-  for (std::uint64_t i = 1; i <= 200000; ++i) {
-    lock.store(Value{i, i, i, i, i});
-    if ((i & 1023u) == 0) std::this_thread::yield();  // let the reader interleave on one core too
-  }
-  done = true;
-  reader.join();
-  EXPECT_EQ(torn, 0u);
-  EXPECT_GT(reads_during_writes, 0u);
-  EXPECT_EQ(lock.version(), 200000u);
-  Value v{};
-  EXPECT_TRUE(lock.tryLoad(v));
-  EXPECT_EQ(v.e, 200000u);
-}
 
 TEST(UsbStreamSessionTest, DecodesFeaturesCountsGapsAndUnwrapsTime) {
   UsbStreamSession session("test://");

@@ -40,9 +40,9 @@
 #include "selftouch/fri/guard.hpp"
 #include "selftouch/fri/handshake.hpp"
 #include "selftouch/fri/protocol.hpp"
-#include "selftouch/fri/seqlock.hpp"
 #include "selftouch/fri/udp.hpp"
 #include "selftouch/host/config.hpp"
+#include "selftouch/host/seqlock.hpp"
 #include "selftouch/robot/arm_model.hpp"
 
 namespace selftouch::fri {
@@ -201,10 +201,10 @@ class FriClient {
   std::atomic<ClientMode> mode_{ClientMode::kWaitingForKrc};
   std::atomic<bool> want_command_{false};
   std::atomic<bool> reset_request_{false};
-  Seqlock<JointCommand> command_;
-  Seqlock<Measurement> measurement_;
-  Seqlock<ClientStatistics> stats_;
-  Seqlock<ClientStatus> status_;
+  host::Seqlock<JointCommand> command_;
+  host::Seqlock<Measurement> measurement_;
+  host::Seqlock<ClientStatistics> stats_;
+  host::Seqlock<ClientStatus> status_;
 };
 
 }  // namespace selftouch::fri

@@ -43,9 +43,9 @@
 
 #include "selftouch/fri/handshake.hpp"
 #include "selftouch/fri/protocol.hpp"
-#include "selftouch/fri/seqlock.hpp"
 #include "selftouch/fri/udp.hpp"
 #include "selftouch/host/config.hpp"
+#include "selftouch/host/seqlock.hpp"
 #include "selftouch/robot/impedance_arm.hpp"
 
 namespace selftouch::fri {
@@ -151,8 +151,8 @@ class SimulatedKrc {
   std::atomic<double> cmd_loss_{0.0};
   std::atomic<double> msr_delay_s_{0.0};
   std::atomic<int> operator_request_{0};  // +1 start, −1 stop
-  Seqlock<robot::Wrench> wrench_;
-  Seqlock<SimulatedKrcStatus> status_;
+  host::Seqlock<robot::Wrench> wrench_;
+  host::Seqlock<SimulatedKrcStatus> status_;
 };
 
 /// Several simulated KRCs (one per arm) from one configuration: section `fri_sim` key

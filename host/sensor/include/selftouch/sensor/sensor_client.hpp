@@ -23,8 +23,8 @@
 #include <mutex>
 #include <string>
 
+#include "selftouch/host/seqlock.hpp"
 #include "selftouch/sensor/recording.hpp"
-#include "selftouch/sensor/seqlock.hpp"
 #include "selftouch/transport/transport.hpp"
 
 namespace selftouch::host {
