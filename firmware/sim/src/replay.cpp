@@ -3,33 +3,13 @@
 #include <array>
 #include <cstdio>
 
+#include "selftouch/wire/byte_order.hpp"
+
 namespace selftouch::fwsim {
 namespace {
 
 constexpr char kMagic[4] = {'S', 'T', 'R', 'F'};
 constexpr std::uint16_t kVersion = 1;
-
-void put16(std::uint8_t* p, std::uint16_t v) {
-  p[0] = static_cast<std::uint8_t>(v);
-  p[1] = static_cast<std::uint8_t>(v >> 8);
-}
-void put32(std::uint8_t* p, std::uint32_t v) {
-  for (int i = 0; i < 4; ++i) p[i] = static_cast<std::uint8_t>(v >> (8 * i));
-}
-void put64(std::uint8_t* p, std::uint64_t v) {
-  for (int i = 0; i < 8; ++i) p[i] = static_cast<std::uint8_t>(v >> (8 * i));
-}
-std::uint16_t get16(const std::uint8_t* p) { return static_cast<std::uint16_t>(p[0] | (p[1] << 8)); }
-std::uint32_t get32(const std::uint8_t* p) {
-  std::uint32_t v = 0;
-  for (int i = 3; i >= 0; --i) v = (v << 8) | p[i];
-  return v;
-}
-std::uint64_t get64(const std::uint8_t* p) {
-  std::uint64_t v = 0;
-  for (int i = 7; i >= 0; --i) v = (v << 8) | p[i];
-  return v;
-}
 
 }  // namespace
 
@@ -38,10 +18,10 @@ ReplayWriter::ReplayWriter(const std::string& path, std::uint32_t frame_period_u
   if (!out_) throw ReplayError(path_, 0, "cannot create " + tmp_);
   std::array<std::uint8_t, kReplayHeaderBytes> h{};
   for (int i = 0; i < 4; ++i) h[static_cast<std::size_t>(i)] = static_cast<std::uint8_t>(kMagic[i]);
-  put16(&h[4], kVersion);
+  wire::putU16(&h[4], kVersion);
   h[6] = geometry::kRows;
   h[7] = geometry::kCols;
-  put32(&h[8], frame_period_us);
+  wire::putU32(&h[8], frame_period_us);
   out_.write(reinterpret_cast<const char*>(h.data()), static_cast<std::streamsize>(h.size()));
 }
 
@@ -54,8 +34,8 @@ ReplayWriter::~ReplayWriter() {
 
 void ReplayWriter::write(const geometry::TaxelFrame& raw, std::uint64_t timestamp_us) {
   std::array<std::uint8_t, kReplayRecordBytes> r{};
-  put64(r.data(), timestamp_us);
-  for (std::size_t i = 0; i < raw.size(); ++i) put16(&r[8 + 2 * i], raw[i]);
+  wire::putU64(r.data(), timestamp_us);
+  for (std::size_t i = 0; i < raw.size(); ++i) wire::putU16(&r[8 + 2 * i], raw[i]);
   out_.write(reinterpret_cast<const char*>(r.data()), static_cast<std::streamsize>(r.size()));
   if (!out_) throw ReplayError(path_, kReplayHeaderBytes + frames_ * kReplayRecordBytes, "write failed");
   ++frames_;
@@ -84,13 +64,13 @@ ReplayReader::ReplayReader(const std::string& path) : path_(path), in_(path, std
       throw ReplayError(path_, 0, "not a selftouch frame recording (magic is not \"STRF\")");
     }
   }
-  if (get16(&h[4]) != kVersion)
-    throw ReplayError(path_, 4, "unsupported format version " + std::to_string(get16(&h[4])));
+  if (wire::getU16(&h[4]) != kVersion)
+    throw ReplayError(path_, 4, "unsupported format version " + std::to_string(wire::getU16(&h[4])));
   if (h[6] != geometry::kRows || h[7] != geometry::kCols) {
     throw ReplayError(path_, 6,
                       "geometry " + std::to_string(h[6]) + "x" + std::to_string(h[7]) + " is not 16x16");
   }
-  frame_period_us_ = get32(&h[8]);
+  frame_period_us_ = wire::getU32(&h[8]);
   if (frame_period_us_ == 0) throw ReplayError(path_, 8, "frame period is 0");
   offset_ = kReplayHeaderBytes;
 }
@@ -105,10 +85,10 @@ bool ReplayReader::next(geometry::TaxelFrame& raw, std::uint64_t& timestamp_us) 
         path_, offset_,
         "truncated frame record (" + std::to_string(got) + " of " + std::to_string(r.size()) + " bytes)");
   }
-  const std::uint64_t ts = get64(r.data());
+  const std::uint64_t ts = wire::getU64(r.data());
   if (frames_ > 0 && ts < last_ts_) throw ReplayError(path_, offset_, "timestamp goes backwards");
   for (std::size_t i = 0; i < raw.size(); ++i) {
-    const std::uint16_t v = get16(&r[8 + 2 * i]);
+    const std::uint16_t v = wire::getU16(&r[8 + 2 * i]);
     if (v > geometry::kAdcMax) {
       throw ReplayError(path_, offset_ + 8 + 2 * i, "value " + std::to_string(v) + " above 4095");
     }
