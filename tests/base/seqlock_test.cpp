@@ -24,7 +24,8 @@ struct EigenPayload {
   Eigen::Matrix<double, 6, 1> wrench = Eigen::Matrix<double, 6, 1>::Zero();
   std::uint64_t cycle = 0;
 };
-static_assert(!std::is_trivially_copyable_v<EigenPayload>, "the test must cover the non-trivially-copyable case");
+static_assert(!std::is_trivially_copyable_v<EigenPayload>,
+              "the test must cover the non-trivially-copyable case");
 
 TEST(SeqlockTest, FreshLockHoldsDefaultValueAtVersionZero) {
   const Seqlock<Defaults> lock;
