@@ -57,10 +57,11 @@ function(selftouch_project_target target)
   endif()
 endfunction()
 
-# selftouch_add_test(NAME SOURCES a.cpp b.cpp LIBS x y LABELS unit fil)
-# One GoogleTest executable, its tests registered with CTest individually.
+# selftouch_add_test(NAME SOURCES a.cpp b.cpp LIBS x y LABELS unit fil [TEST_PREFIX p.])
+# One GoogleTest executable, its tests registered with CTest individually (TEST_PREFIX tells apart
+# tests that several binaries share, e.g. tests/support's positive controls).
 function(selftouch_add_test name)
-  cmake_parse_arguments(T "" "TIMEOUT" "SOURCES;LIBS;LABELS" ${ARGN})
+  cmake_parse_arguments(T "" "TIMEOUT;TEST_PREFIX" "SOURCES;LIBS;LABELS" ${ARGN})
   add_executable(${name} ${T_SOURCES})
   target_link_libraries(${name} PRIVATE ${T_LIBS} GTest::gtest GTest::gmock GTest::gtest_main
                                         selftouch::warnings selftouch::sanitizers)
@@ -72,6 +73,7 @@ function(selftouch_add_test name)
   endif()
   include(GoogleTest)
   gtest_discover_tests(${name}
+    TEST_PREFIX "${T_TEST_PREFIX}"
     PROPERTIES LABELS "${T_LABELS}" TIMEOUT ${T_TIMEOUT}
     DISCOVERY_TIMEOUT 60)
 endfunction()

@@ -1,57 +1,14 @@
 // The control step allocates nothing: SelfTouchController::step runs with Eigen's malloc check
 // armed (EIGEN_RUNTIME_NO_MALLOC is a public definition of selftouch::host_control) AND with the
-// global operator new replaced by a counting one, through every phase and a safe stop.
+// global operator new replaced by a counting one (tests/support), through every phase and a safe
+// stop. The positive controls (NoMallocControls.*) come with selftouch::test_no_malloc.
 #include <gtest/gtest.h>
 
-#include <atomic>
-#include <cstdlib>
-#include <new>
-
+#include "no_malloc_scope.hpp"
 #include "selftouch/control/controller.hpp"
-
-#ifndef EIGEN_RUNTIME_NO_MALLOC
-#error "EIGEN_RUNTIME_NO_MALLOC must be defined by selftouch::host_control"
-#endif
-
-namespace {
-std::atomic<long> g_allocations{0};
-}  // namespace
-
-void* operator new(std::size_t n) {
-  g_allocations.fetch_add(1, std::memory_order_relaxed);
-  if (void* p = std::malloc(n == 0 ? 1 : n)) return p;
-  throw std::bad_alloc();
-}
-void* operator new[](std::size_t n) {
-  g_allocations.fetch_add(1, std::memory_order_relaxed);
-  if (void* p = std::malloc(n == 0 ? 1 : n)) return p;
-  throw std::bad_alloc();
-}
-void operator delete(void* p) noexcept { std::free(p); }
-void operator delete[](void* p) noexcept { std::free(p); }
-void operator delete(void* p, std::size_t) noexcept { std::free(p); }
-void operator delete[](void* p, std::size_t) noexcept { std::free(p); }
 
 namespace selftouch::control {
 namespace {
-
-TEST(NoMalloc, CountingNewSeesAllocations) {
-  const long before = g_allocations.load();
-  auto* p = new int(3);
-  EXPECT_EQ(g_allocations.load() - before, 1);
-  delete p;
-}
-
-TEST(NoMallocDeathTest, EigenCheckIsArmed) {
-  GTEST_FLAG_SET(death_test_style, "threadsafe");
-  EXPECT_DEATH(
-      {
-        Eigen::internal::set_is_malloc_allowed(false);
-        Eigen::MatrixXd m(10, 10);
-        m.setZero();
-      },
-      "");
-}
 
 TEST(NoMalloc, ControlStepThroughAllPhases) {
   ControlSetup setup;
@@ -78,21 +35,21 @@ TEST(NoMalloc, ControlStepThroughAllPhases) {
   s.palm.q_msr_rad = s.palm.q_cmd_rad = setup.q_rest_palm_rad;
   s.finger.q_msr_rad = s.finger.q_cmd_rad = setup.q_rest_finger_rad;
   bool seen[6] = {};
-  const long before = g_allocations.load();
-  Eigen::internal::set_is_malloc_allowed(false);
-  for (int i = 0; i < 3000; ++i) {
-    s.tactile.contact = i > 5;
-    s.tactile.force_N = s.tactile.contact ? 1.0 : 0.0;
-    s.tactile.p_s_cop_m = {0.001, 0.0};
-    if (i == 2900) s.tactile.force_N = 50.0;  // safe stop
-    const Command cmd = controller.step(s, Duration(0.004));
-    seen[static_cast<int>(cmd.phase)] = true;
-    s.time_s += 0.004;
-    s.palm.q_msr_rad = s.palm.q_cmd_rad = cmd.palm_q_cmd_rad;
-    s.finger.q_msr_rad = s.finger.q_cmd_rad = cmd.finger_q_cmd_rad;
+  {
+    test::NoMallocScope scope;
+    for (int i = 0; i < 3000; ++i) {
+      s.tactile.contact = i > 5;
+      s.tactile.force_N = s.tactile.contact ? 1.0 : 0.0;
+      s.tactile.p_s_cop_m = {0.001, 0.0};
+      if (i == 2900) s.tactile.force_N = 50.0;  // safe stop
+      const Command cmd = controller.step(s, Duration(0.004));
+      seen[static_cast<int>(cmd.phase)] = true;
+      s.time_s += 0.004;
+      s.palm.q_msr_rad = s.palm.q_cmd_rad = cmd.palm_q_cmd_rad;
+      s.finger.q_msr_rad = s.finger.q_cmd_rad = cmd.finger_q_cmd_rad;
+    }
+    EXPECT_EQ(scope.allocations(), 0);
   }
-  Eigen::internal::set_is_malloc_allowed(true);
-  EXPECT_EQ(g_allocations.load() - before, 0);
   EXPECT_TRUE(seen[static_cast<int>(Phase::kApproach)]);
   EXPECT_TRUE(seen[static_cast<int>(Phase::kSlide)]);
   EXPECT_TRUE(seen[static_cast<int>(Phase::kTrack)]);

@@ -1,73 +1,22 @@
 // Proves the real-time path of the robot layer allocates nothing: FK + Jacobians + DLS IK +
 // pose IK + ImpedanceArm::step run with Eigen's malloc check armed (EIGEN_RUNTIME_NO_MALLOC is a
 // public definition of selftouch::host_robot, so the library's Eigen code is compiled with the check)
-// AND with the global operator new replaced by a counting one (catches non-Eigen allocations too).
+// AND with the global operator new replaced by a counting one (catches non-Eigen allocations too;
+// tests/support, whose positive controls NoMallocControls.* run in this binary as well).
 #include <gtest/gtest.h>
 
-#include <atomic>
-#include <cstdlib>
-#include <new>
+#include <cmath>
 
+#include "no_malloc_scope.hpp"
 #include "selftouch/robot/ik.hpp"
 #include "selftouch/robot/impedance_arm.hpp"
 #include "selftouch/robot/kinematics.hpp"
 #include "selftouch/robot/spatial.hpp"
 
-#ifndef EIGEN_RUNTIME_NO_MALLOC
-#error "EIGEN_RUNTIME_NO_MALLOC must be defined by selftouch::host_robot"
-#endif
-
-namespace {
-std::atomic<long> g_allocations{0};
-}  // namespace
-
-void* operator new(std::size_t n) {
-  g_allocations.fetch_add(1, std::memory_order_relaxed);
-  if (void* p = std::malloc(n == 0 ? 1 : n)) return p;
-  throw std::bad_alloc();
-}
-void* operator new[](std::size_t n) {
-  g_allocations.fetch_add(1, std::memory_order_relaxed);
-  if (void* p = std::malloc(n == 0 ? 1 : n)) return p;
-  throw std::bad_alloc();
-}
-void operator delete(void* p) noexcept { std::free(p); }
-void operator delete[](void* p) noexcept { std::free(p); }
-void operator delete(void* p, std::size_t) noexcept { std::free(p); }
-void operator delete[](void* p, std::size_t) noexcept { std::free(p); }
-
 namespace selftouch::robot {
 namespace {
 
-class NoMallocScope {
- public:
-  NoMallocScope() : start_(g_allocations.load()) { Eigen::internal::set_is_malloc_allowed(false); }
-  ~NoMallocScope() { Eigen::internal::set_is_malloc_allowed(true); }
-  [[nodiscard]] long allocations() const { return g_allocations.load() - start_; }
-
- private:
-  long start_;
-};
-
-TEST(NoMalloc, CountingNewSeesAllocations) {
-  // Positive control: the counter works, so a zero below means something.
-  const long before = g_allocations.load();
-  auto* p = new int(3);
-  EXPECT_EQ(g_allocations.load() - before, 1);
-  delete p;
-}
-
-TEST(NoMallocDeathTest, EigenCheckIsArmed) {
-  // Positive control for Eigen's check: a dynamic-size matrix must trip it.
-  GTEST_FLAG_SET(death_test_style, "threadsafe");
-  EXPECT_DEATH(
-      {
-        Eigen::internal::set_is_malloc_allowed(false);
-        Eigen::MatrixXd m(20, 20);
-        m.setZero();
-      },
-      "");
-}
+using test::NoMallocScope;
 
 TEST(NoMalloc, KinematicsIkAndImpedanceStepAllocateNothing) {
   const ArmModel model = ArmModel::lwr4();
