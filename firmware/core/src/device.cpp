@@ -1,27 +1,9 @@
 #include "selftouch/fw/device.hpp"
 
+#include "selftouch/fw/can_frame.hpp"
+
 namespace selftouch::fw {
 namespace {
-
-hal::CanFrame toHal(const wire::CanFrame& f) {
-  hal::CanFrame h;
-  h.id = f.id;
-  h.extended = f.extended;
-  h.remote = f.remote;
-  h.dlc = f.dlc;
-  h.data = f.data;
-  return h;
-}
-
-wire::CanFrame toWire(const hal::CanFrame& h) {
-  wire::CanFrame f;
-  f.id = h.id;
-  f.extended = h.extended;
-  f.remote = h.remote;
-  f.dlc = h.dlc;
-  f.data = h.data;
-  return f;
-}
 
 std::uint16_t saturate16(std::uint32_t v) { return v > 0xFFFFu ? 0xFFFFu : static_cast<std::uint16_t>(v); }
 std::uint8_t saturate8(std::uint32_t v) { return v > 0xFFu ? 0xFFu : static_cast<std::uint8_t>(v); }

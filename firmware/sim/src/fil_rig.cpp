@@ -2,6 +2,7 @@
 
 #include <array>
 
+#include "selftouch/fw/can_frame.hpp"
 #include "selftouch/fw/settings.hpp"
 
 namespace selftouch::fwsim {
@@ -58,13 +59,7 @@ void FilRig::sendUsbBytes(std::span<const std::uint8_t> bytes) {
 }
 
 void FilRig::sendCanFrame(const wire::CanFrame& frame) {
-  hal::CanFrame h;
-  h.id = frame.id;
-  h.extended = frame.extended;
-  h.remote = frame.remote;
-  h.dlc = frame.dlc;
-  h.data = frame.data;
-  (void)board_->can.inject(h);
+  (void)board_->can.inject(fw::toHal(frame));
   pollOnly();
 }
 
@@ -128,12 +123,7 @@ void FilRig::decode() {
   (void)board_->can.takeSent(can_rx_);
   if (!config_.decode_can) return;
   for (const hal::CanFrame& h : can_rx_) {
-    wire::CanFrame f;
-    f.id = h.id;
-    f.extended = h.extended;
-    f.remote = h.remote;
-    f.dlc = h.dlc;
-    f.data = h.data;
+    const wire::CanFrame f = fw::toWire(h);
     const auto addr = wire::classifyCanFrame(f);
     if (!addr.isOk()) {
       ++host_.can_errors;

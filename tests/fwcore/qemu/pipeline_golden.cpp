@@ -193,23 +193,8 @@ void run(const Hooks& hooks, void (*emit)(const char* line)) {
     if (hooks.after_poll) hooks.after_poll();
     const features::ContactFeatures& f = device->lastOutput().features;
     line.clear();
-    line.text("frame ")
-        .integer(i)
-        .text(" p=")
-        .integer(f.pressure)
-        .text(" x=")
-        .integer(f.cop_x_um)
-        .text(" y=")
-        .integer(f.cop_y_um)
-        .text(" peak=")
-        .integer(f.peak)
-        .text(" area=")
-        .integer(f.area)
-        .text(" regions=")
-        .integer(f.region_count)
-        .text(" flags=")
-        .integer(f.flags)
-        .text(" usb=")
+    golden::appendFrame(line, i, f);
+    line.text(" usb=")
         .hex32(g_board.usbHash())
         .text(" usb_n=")
         .integer(static_cast<std::int64_t>(g_board.usbBytes()))

@@ -156,7 +156,7 @@ Line& Line::hex32(std::uint32_t v) {
   return *this;
 }
 
-void formatFrame(Line& line, int index, const features::ContactFeatures& f) {
+void appendFrame(Line& line, int index, const features::ContactFeatures& f) {
   line.text("frame ")
       .integer(index)
       .text(" p=")
@@ -172,8 +172,12 @@ void formatFrame(Line& line, int index, const features::ContactFeatures& f) {
       .text(" regions=")
       .integer(f.region_count)
       .text(" flags=")
-      .integer(f.flags)
-      .text("\n");
+      .integer(f.flags);
+}
+
+void formatFrame(Line& line, int index, const features::ContactFeatures& f) {
+  appendFrame(line, index, f);
+  line.text("\n");
 }
 
 namespace {

@@ -50,6 +50,10 @@ class Line {
   std::size_t size_ = 0;
 };
 
+/// Appends "frame <index> p=… x=… y=… peak=… area=… regions=… flags=…" (no newline), so that a
+/// caller can add its own fields (tests/fwcore/qemu/pipeline_golden.cpp adds the link hashes).
+void appendFrame(Line& line, int index, const features::ContactFeatures& f);
+/// appendFrame() and a newline.
 void formatFrame(Line& line, int index, const features::ContactFeatures& f);
 void formatFloat(Line& line, int index, const features::FloatFeatures& f);
 
