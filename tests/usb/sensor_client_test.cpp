@@ -341,6 +341,9 @@ TEST(SensorClientTest, OpenNamesUnknownSchemesAndMissingFiles) {
   EXPECT_THROW((void)SensorClient::open("replay:///nonexistent/file.strec"), SystemError);
   EXPECT_THROW((void)SensorClient::open("usb://12:34"), DeviceError);
   EXPECT_THROW((void)SensorClient::open("replay://x.strec?speed=fast"), DeviceError);
+  EXPECT_THROW((void)SensorClient::open("replay://x.strec?speed=1&loop=1"), DeviceError);  // unknown option
+  EXPECT_THROW((void)SensorClient::open("sim://?seed=1&frames"), DeviceError);             // no value
+  EXPECT_THROW((void)SensorClient::open("sim://somewhere?seed=1"), DeviceError);           // no location
 }
 
 }  // namespace

@@ -17,21 +17,18 @@ namespace {
 class ReplayTransport final : public Transport {
  public:
   explicit ReplayTransport(std::string uri) : uri_(std::move(uri)), session_(uri_) {
-    std::string body = uriBody(uri_);
-    const auto q = body.find('?');
-    if (q != std::string::npos) {
-      const std::string query = body.substr(q + 1);
-      body = body.substr(0, q);
-      if (query.rfind("speed=", 0) != 0)
-        throw DeviceError("'" + uri_ + "': unknown option (expected ?speed=X)");
+    const UriParts parts = splitUri(uri_);
+    for (const UriOption& o : parts.options) {
+      if (o.key != "speed")
+        throw DeviceError("'" + uri_ + "': unknown option '" + o.key + "' (expected ?speed=X)");
       try {
-        speed_ = std::stod(query.substr(6));
+        speed_ = std::stod(o.value);
       } catch (const std::exception&) {
         throw DeviceError("'" + uri_ + "': speed must be a number");
       }
       if (!(speed_ >= 0)) throw DeviceError("'" + uri_ + "': speed must be >= 0");
     }
-    path_ = body;
+    path_ = parts.location;
     if (path_.empty()) throw DeviceError("'" + uri_ + "': expected replay://FILE");
     recording_ = readRecording(path_);  // throws ConfigError naming the file
   }
@@ -84,10 +81,7 @@ class ReplayTransport final : public Transport {
       if (speed_ > 0) {
         const auto due =
             start_now + static_cast<std::int64_t>(static_cast<double>(chunk.host_ns - first) / speed_);
-        while (!stopping_ && monotonicNowNs() < due) {
-          std::this_thread::sleep_for(
-              std::chrono::nanoseconds(std::min<std::int64_t>(due - monotonicNowNs(), 5'000'000)));
-        }
+        if (!sleepUntilNs(due, stopping_, 5'000'000)) break;
         host_ns = due;
       }
       session_.onBytes(chunk.bytes, host_ns);

@@ -29,32 +29,24 @@ class NullBootloader final : public hal::Bootloader {
 class SimTransport final : public Transport {
  public:
   explicit SimTransport(std::string uri) : uri_(std::move(uri)), session_(uri_) {
-    std::string body = uriBody(uri_);
-    const auto q = body.find('?');
-    if (q != std::string::npos && !body.substr(0, q).empty()) {
+    const UriParts parts = splitUri(uri_);
+    if (!parts.location.empty()) {
       throw DeviceError("'" + uri_ + "': expected sim://?key=value&... (rate_hz, seed, frames, speed)");
     }
-    const std::string query = q == std::string::npos ? body : body.substr(q + 1);
-    if (q == std::string::npos && !body.empty()) {
-      throw DeviceError("'" + uri_ + "': expected sim://?key=value&... (rate_hz, seed, frames, speed)");
-    }
-    std::size_t pos = 0;
-    while (pos < query.size()) {
-      const auto amp = query.find('&', pos);
-      const std::string kv = query.substr(pos, amp == std::string::npos ? std::string::npos : amp - pos);
-      pos = amp == std::string::npos ? query.size() : amp + 1;
-      const auto eq = kv.find('=');
-      if (eq == std::string::npos) throw DeviceError("'" + uri_ + "': option '" + kv + "' needs a value");
-      const std::string key = kv.substr(0, eq);
-      const std::string value = kv.substr(eq + 1);
+    for (const UriOption& o : parts.options) {
       try {
-        if (key == "rate_hz") rate_hz_ = std::stod(value);
-        else if (key == "seed") seed_ = std::stoull(value);
-        else if (key == "frames") frames_ = std::stoull(value);
-        else if (key == "speed") speed_ = std::stod(value);
-        else throw DeviceError("'" + uri_ + "': unknown option '" + key + "' (rate_hz, seed, frames, speed)");
+        if (o.key == "rate_hz")
+          rate_hz_ = std::stod(o.value);
+        else if (o.key == "seed")
+          seed_ = std::stoull(o.value);
+        else if (o.key == "frames")
+          frames_ = std::stoull(o.value);
+        else if (o.key == "speed")
+          speed_ = std::stod(o.value);
+        else
+          throw DeviceError("'" + uri_ + "': unknown option '" + o.key + "' (rate_hz, seed, frames, speed)");
       } catch (const std::logic_error&) {
-        throw DeviceError("'" + uri_ + "': option '" + key + "' has a bad value '" + value + "'");
+        throw DeviceError("'" + uri_ + "': option '" + o.key + "' has a bad value '" + o.value + "'");
       }
     }
     if (!(rate_hz_ >= 10 && rate_hz_ <= 100000)) throw DeviceError("'" + uri_ + "': rate_hz must be within 10..100000");
@@ -124,10 +116,7 @@ class SimTransport final : public Transport {
       }
       if (speed_ > 0) {
         const auto due = start_ns + static_cast<std::int64_t>(static_cast<double>(sensor.timeUs()) * 1000.0 / speed_);
-        while (!stopping_ && monotonicNowNs() < due) {
-          const std::int64_t wait = std::min<std::int64_t>(due - monotonicNowNs(), 2'000'000);
-          std::this_thread::sleep_for(std::chrono::nanoseconds(wait));
-        }
+        if (!sleepUntilNs(due, stopping_, 2'000'000)) break;
       }
       sensor.step();
       chunk.clear();

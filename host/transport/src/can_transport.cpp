@@ -89,13 +89,9 @@ bool toWireCommand(const Command& command, wire::Command& out, std::string& why)
 
 CanUri parseCanUri(const std::string& uri) {
   const std::string scheme = uriScheme(uri);
-  std::string body = uriBody(uri);
+  const UriParts parts = splitUri(uri);
+  const std::string& body = parts.location;
   CanUri out;
-  std::string query;
-  if (const auto q = body.find('?'); q != std::string::npos) {
-    query = body.substr(q + 1);
-    body.resize(q);
-  }
   auto bad = [&](const std::string& what) {
     return DeviceError("'" + uri + "': " + what +
                        " (expected can://IFACE[/NODE][?filter=0|1&fd=0|1&period_us=P] or "
@@ -121,15 +117,9 @@ CanUri parseCanUri(const std::string& uri) {
   } else {
     throw bad("not a can:// or candump:// URI");
   }
-  std::string_view rest = query;
-  while (!rest.empty()) {
-    const auto amp = rest.find('&');
-    const std::string_view item = rest.substr(0, amp);
-    rest = amp == std::string_view::npos ? std::string_view() : rest.substr(amp + 1);
-    const auto eq = item.find('=');
-    if (eq == std::string_view::npos) throw bad("option '" + std::string(item) + "' has no value");
-    const std::string_view key = item.substr(0, eq);
-    const std::string_view value = item.substr(eq + 1);
+  for (const UriOption& option : parts.options) {
+    const std::string_view key = option.key;
+    const std::string_view value = option.value;
     bool ok = true;
     if (key == "filter" && out.kind == CanUri::Kind::kLive) {
       ok = parseBool(value, out.filter);
@@ -314,12 +304,7 @@ void CanTransport::replayLoop() {
     if (first_us < 0) first_us = record->time_us;
     // Host time of a replayed frame: replay start + its offset in the log.
     const std::int64_t host_ns = start_ns + (record->time_us - first_us) * 1000;
-    if (parsed_.realtime) {
-      while (!stop_ && monotonicNowNs() < host_ns) {
-        const std::int64_t wait_ns = host_ns - monotonicNowNs();
-        std::this_thread::sleep_for(std::chrono::nanoseconds(wait_ns > 50'000'000 ? 50'000'000 : wait_ns));
-      }
-    }
+    if (parsed_.realtime && !sleepUntilNs(host_ns, stop_, 50'000'000)) break;
     line = formatCandumpLine(*record);
     line.push_back('\n');
     sink_->onCapture(std::span(reinterpret_cast<const std::uint8_t*>(line.data()), line.size()), host_ns);

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <map>
 #include <mutex>
+#include <thread>
 
 #include "selftouch/host/error.hpp"
 #include "selftouch/transport/transport.hpp"
@@ -23,6 +24,36 @@ std::string uriScheme(std::string_view uri) {
 std::string uriBody(std::string_view uri) {
   const auto pos = uri.find("://");
   return pos == std::string_view::npos ? std::string(uri) : std::string(uri.substr(pos + 3));
+}
+
+UriParts splitUri(std::string_view uri) {
+  const std::string body = uriBody(uri);
+  UriParts parts;
+  const auto q = body.find('?');
+  parts.location = body.substr(0, q);
+  if (q == std::string::npos) return parts;
+  std::string_view rest = std::string_view(body).substr(q + 1);
+  while (!rest.empty()) {
+    const auto amp = rest.find('&');
+    const std::string_view item = rest.substr(0, amp);
+    rest = amp == std::string_view::npos ? std::string_view() : rest.substr(amp + 1);
+    const auto eq = item.find('=');
+    if (eq == std::string_view::npos) {
+      throw DeviceError("'" + std::string(uri) + "': option '" + std::string(item) +
+                        "' needs a value (key=value)");
+    }
+    parts.options.push_back(UriOption{std::string(item.substr(0, eq)), std::string(item.substr(eq + 1))});
+  }
+  return parts;
+}
+
+bool sleepUntilNs(std::int64_t due_ns, const std::atomic<bool>& stop, std::int64_t slice_ns) {
+  for (;;) {
+    if (stop.load()) return false;
+    const std::int64_t left = due_ns - monotonicNowNs();
+    if (left <= 0) return true;
+    std::this_thread::sleep_for(std::chrono::nanoseconds(std::min(left, slice_ns)));
+  }
 }
 
 struct TransportRegistry::Impl {

@@ -18,6 +18,7 @@
 // the sink and never thrown.
 #pragma once
 
+#include <atomic>
 #include <chrono>
 #include <cstdint>
 #include <functional>
@@ -207,6 +208,25 @@ class TransportRegistry {
 std::string uriScheme(std::string_view uri);
 /// What follows "scheme://".
 std::string uriBody(std::string_view uri);
+
+/// One `key=value` option of a URI query.
+struct UriOption {
+  std::string key;
+  std::string value;
+};
+/// A URI after "scheme://": the location before '?' and the options after it, in order.
+struct UriParts {
+  std::string location;
+  std::vector<UriOption> options;
+};
+/// Splits "scheme://LOCATION?k=v&k2=v2" (a trailing '&' is ignored). Throws DeviceError naming the
+/// URI when an option has no '='. Unknown keys are for the caller to reject.
+[[nodiscard]] UriParts splitUri(std::string_view uri);
+
+/// Paced playback (replays, the in-process simulator): sleeps until monotonicNowNs() >= due_ns in
+/// slices of at most slice_ns, so that a stop request is seen within one slice. Returns false as
+/// soon as `stop` is true (the deadline may not have been reached), true at the deadline.
+bool sleepUntilNs(std::int64_t due_ns, const std::atomic<bool>& stop, std::int64_t slice_ns);
 
 /// Tracks a link's sequence numbers modulo 2^bits and turns them into lost-message counts.
 /// Resets on reconnect (the first message after reset() is never a gap).
