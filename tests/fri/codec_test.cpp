@@ -7,6 +7,7 @@
 #include <bit>
 #include <cstring>
 #include <random>
+#include <span>
 #include <vector>
 
 #include "selftouch/fri/protocol.hpp"
@@ -37,6 +38,20 @@ struct FloatField {
   int count;
   int field;
 };
+
+// Checks every float of every field against the pattern val(field, i) at the field's byte offset;
+// returns where the last field ends.
+std::size_t expectFloatFields(const std::uint8_t* p, std::span<const FloatField> fields) {
+  std::size_t end = 0;
+  for (const FloatField& f : fields) {
+    for (int i = 0; i < f.count; ++i) {
+      EXPECT_EQ(f32At(p, f.offset + 4 * static_cast<std::size_t>(i)), val(f.field, i))
+          << f.name << "[" << i << "]";
+    }
+    end = f.offset + 4 * static_cast<std::size_t>(f.count);
+  }
+  return end;
+}
 
 MsrPacket patternMsr() {
   MsrPacket m;
@@ -145,15 +160,7 @@ TEST(FriCodec, MsrEveryFieldAtTheTableOffset) {
       {"massMatrix", 692, 49, 13},
       {"gravity", 888, 7, 14},
   };
-  std::size_t end = 0;
-  for (const auto& f : fields) {
-    for (int i = 0; i < f.count; ++i) {
-      EXPECT_EQ(f32At(p, f.offset + 4 * static_cast<std::size_t>(i)), val(f.field, i))
-          << f.name << "[" << i << "]";
-    }
-    end = f.offset + 4 * static_cast<std::size_t>(f.count);
-  }
-  EXPECT_EQ(end, 916U);
+  EXPECT_EQ(expectFloatFields(p, fields), 916U);
 }
 
 TEST(FriCodec, CmdEveryFieldAtTheTableOffset) {
@@ -175,15 +182,7 @@ TEST(FriCodec, CmdEveryFieldAtTheTableOffset) {
       {"addTcpFT", 248, 6, 23},      {"jntStiffness", 272, 7, 24}, {"jntDamping", 300, 7, 25},
       {"cartStiffness", 328, 6, 26}, {"cartDamping", 352, 6, 27},
   };
-  std::size_t end = 0;
-  for (const auto& f : fields) {
-    for (int i = 0; i < f.count; ++i) {
-      EXPECT_EQ(f32At(p, f.offset + 4 * static_cast<std::size_t>(i)), val(f.field, i))
-          << f.name << "[" << i << "]";
-    }
-    end = f.offset + 4 * static_cast<std::size_t>(f.count);
-  }
-  EXPECT_EQ(end, 376U);
+  EXPECT_EQ(expectFloatFields(p, fields), 376U);
 }
 
 TEST(FriCodec, GoldenBytesOfAMinimalCommand) {
