@@ -4,6 +4,7 @@
 #include <array>
 
 #include "fil_fixture.hpp"
+#include "selftouch/wire/byte_order.hpp"
 #include "selftouch/wire/crc.hpp"
 
 namespace selftouch::fil {
@@ -44,8 +45,7 @@ class FilCommands : public ::testing::Test {
       buf[2] = version;
       const std::size_t body = n.value() - 4;
       const std::uint32_t crc = wire::crc32c(std::span<const std::uint8_t>(buf.data(), body));
-      for (int i = 0; i < 4; ++i)
-        buf[body + static_cast<std::size_t>(i)] = static_cast<std::uint8_t>(crc >> (8 * i));
+      wire::putU32(&buf[body], crc);
     }
     const std::size_t before = rig_.host().replies.size();
     rig_.sendUsbBytes(std::span<const std::uint8_t>(buf.data(), n.value()));

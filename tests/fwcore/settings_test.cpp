@@ -4,6 +4,7 @@
 
 #include <array>
 
+#include "selftouch/wire/byte_order.hpp"
 #include "selftouch/wire/crc.hpp"
 
 namespace selftouch::fw {
@@ -66,8 +67,7 @@ TEST(Settings, RejectsCorruptionVersionAndRangeErrors) {
   v2[4] = 2;
   const std::size_t body = kSettingsBlobBytes - 4;
   const std::uint32_t crc = wire::crc32c(std::span<const std::uint8_t>(v2.data(), body));
-  for (int i = 0; i < 4; ++i)
-    v2[body + static_cast<std::size_t>(i)] = static_cast<std::uint8_t>(crc >> (8 * i));
+  wire::putU32(&v2[body], crc);
   EXPECT_EQ(decodeSettings(v2).status().code(), StatusCode::kUnimplemented);
   // A correction beyond the documented bound.
   Settings s = sample();

@@ -12,6 +12,7 @@
 #include "selftouch/host/error.hpp"
 #include "selftouch/sensor/recording.hpp"
 #include "selftouch/transport/usb_stream.hpp"
+#include "selftouch/wire/byte_order.hpp"
 #include "selftouch/wire/crc.hpp"
 #include "selftouch/wire/usb_messages.hpp"
 
@@ -160,8 +161,7 @@ TEST(UsbStreamSessionTest, ForeignProtocolVersionIsAClearError) {
   v9[2] = 9;
   const std::size_t body = v9.size() - wire::kCrcSize;
   const std::uint32_t crc = wire::crc32c(std::span<const std::uint8_t>(v9.data(), body));
-  for (int i = 0; i < 4; ++i)
-    v9[body + static_cast<std::size_t>(i)] = static_cast<std::uint8_t>(crc >> (8 * i));
+  wire::putU32(&v9[body], crc);
   session.onBytes(v9, 0);
   EXPECT_TRUE(sink.features.empty());
   EXPECT_EQ(session.foreignVersion(), 9);
