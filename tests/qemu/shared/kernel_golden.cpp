@@ -124,38 +124,6 @@ void makeStressFrame(int index, geometry::TaxelFrame& out) {
   }
 }
 
-void Line::put(char c) {
-  if (size_ + 1 < sizeof(buffer_)) {
-    buffer_[size_++] = c;
-    buffer_[size_] = '\0';
-  }
-}
-
-Line& Line::text(const char* s) {
-  while (*s != '\0') put(*s++);
-  return *this;
-}
-
-Line& Line::integer(std::int64_t v) {
-  char digits[24];
-  int n = 0;
-  std::uint64_t u = v < 0 ? 0u - static_cast<std::uint64_t>(v) : static_cast<std::uint64_t>(v);
-  do {
-    digits[n++] = static_cast<char>('0' + u % 10u);
-    u /= 10u;
-  } while (u != 0);
-  if (v < 0) put('-');
-  while (n > 0) put(digits[--n]);
-  return *this;
-}
-
-Line& Line::hex32(std::uint32_t v) {
-  put('0');
-  put('x');
-  for (int shift = 28; shift >= 0; shift -= 4) put("0123456789abcdef"[(v >> shift) & 0xfu]);
-  return *this;
-}
-
 void appendFrame(Line& line, int index, const features::ContactFeatures& f) {
   line.text("frame ")
       .integer(index)

@@ -14,6 +14,7 @@
 #include <cstdint>
 
 #include "selftouch/features/kernel.hpp"
+#include "selftouch/fixed_text.hpp"
 #include "selftouch/geometry/taxel.hpp"
 
 namespace selftouch::golden {
@@ -33,22 +34,7 @@ inline constexpr int kStressFrameCount = 5;
 void makeStressFrame(int index, geometry::TaxelFrame& out);
 
 /// A fixed-capacity text line (no heap). Appending past the capacity truncates.
-class Line {
- public:
-  Line& text(const char* s);
-  Line& integer(std::int64_t v);
-  Line& hex32(std::uint32_t v);
-  [[nodiscard]] const char* c_str() const { return buffer_; }
-  void clear() {
-    size_ = 0;
-    buffer_[0] = '\0';
-  }
-
- private:
-  void put(char c);
-  char buffer_[192] = {};
-  std::size_t size_ = 0;
-};
+using Line = FixedText<192>;
 
 /// Appends "frame <index> p=… x=… y=… peak=… area=… regions=… flags=…" (no newline), so that a
 /// caller can add its own fields (tests/fwcore/qemu/pipeline_golden.cpp adds the link hashes).
