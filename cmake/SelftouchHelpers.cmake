@@ -79,13 +79,19 @@ function(selftouch_add_test name)
 endfunction()
 
 # Benchmarks: every layer adds its Google Benchmark sources; one selftouch-bench binary holds them.
-function(selftouch_add_bench)
-  cmake_parse_arguments(B "" "" "SOURCES;LIBS" ${ARGN})
-  foreach(s ${B_SOURCES})
+# One binary collected from many directories: appends SOURCES (made absolute against the calling
+# directory) and LIBS to the global properties <collection>_SOURCES and <collection>_LIBS.
+function(_selftouch_collect collection)
+  cmake_parse_arguments(X "" "" "SOURCES;LIBS" ${ARGN})
+  foreach(s ${X_SOURCES})
     get_filename_component(abs ${s} ABSOLUTE)
-    set_property(GLOBAL APPEND PROPERTY SELFTOUCH_BENCH_SOURCES ${abs})
+    set_property(GLOBAL APPEND PROPERTY ${collection}_SOURCES ${abs})
   endforeach()
-  set_property(GLOBAL APPEND PROPERTY SELFTOUCH_BENCH_LIBS ${B_LIBS})
+  set_property(GLOBAL APPEND PROPERTY ${collection}_LIBS ${X_LIBS})
+endfunction()
+
+function(selftouch_add_bench)
+  _selftouch_collect(SELFTOUCH_BENCH ${ARGN})
 endfunction()
 
 function(selftouch_finalize_bench)
@@ -102,12 +108,7 @@ endfunction()
 # CLI subcommands: each layer adds the sources of its `selftouch <cmd>` subcommands; they register
 # themselves through selftouch/app/cli.hpp. One `selftouch` binary holds them all.
 function(selftouch_add_cli_command)
-  cmake_parse_arguments(C "" "" "SOURCES;LIBS" ${ARGN})
-  foreach(s ${C_SOURCES})
-    get_filename_component(abs ${s} ABSOLUTE)
-    set_property(GLOBAL APPEND PROPERTY SELFTOUCH_CLI_SOURCES ${abs})
-  endforeach()
-  set_property(GLOBAL APPEND PROPERTY SELFTOUCH_CLI_LIBS ${C_LIBS})
+  _selftouch_collect(SELFTOUCH_CLI ${ARGN})
 endfunction()
 
 function(selftouch_finalize_cli)
