@@ -1,13 +1,16 @@
 // The real sensing path in the closed loop: the probe (true contact point and normal force) →
 // fwsim::FrameSimulator (taxel frames at the scan rate, the paper's sensor: foam spread, electrode
-// gaps, piezo-resistive response, crosstalk, noise, 12-bit ADC) → the REAL firmware core
-// (fw::Device: baseline/tare, calibration, feature kernel, sub-taxel COP correction, USB stream
-// scheduler) → the USB stream bytes → the host wire decoder (wire::StreamDecoder), all inside
-// fwsim::FilRig. The decoded ContactFeatures are converted to SI: COP µm → m, pressure counts → N
-// through a force table measured on the same rig (a host-side sensor calibration, like pressing a
-// force gauge on the real array).
+// gaps, piezo-resistive response, crosstalk, noise, drift, 12-bit ADC) → the REAL firmware core
+// (fw::Device: baseline/tare with drift compensation, calibration, feature kernel, sub-taxel COP
+// correction, USB stream scheduler) inside fwsim::FilRig → the USB stream bytes → the host's
+// UsbStreamSession (the libusb transport's decoder: CRC, resync, sequence gaps, device-time unwrap)
+// → host::SensorClient (statistics, latest-value seqlock) → latestFeatures() read every frame, on a
+// lockstep transport (LockstepUsbTransport: no thread, the simulated clock is the host clock). The decoded ContactFeatures are converted to SI: COP µm → m, pressure counts → N
+// through a force table measured on the same rig (ForceTable: a host-side sensor calibration, like
+// pressing a force gauge on the real array).
 #pragma once
 
+#include <array>
 #include <cstdint>
 #include <memory>
 #include <utility>
@@ -15,7 +18,9 @@
 
 #include "selftouch/fw/calibration.hpp"
 #include "selftouch/fwsim/fil_rig.hpp"
+#include "selftouch/sensor/sensor_client.hpp"
 #include "selftouch/sim/tactile_channel.hpp"
+#include "selftouch/transport/usb_stream.hpp"
 
 namespace selftouch::sim {
 
@@ -25,36 +30,80 @@ struct FirmwareSensorOptions {
   double tip_radius_mm = 1.0;
 };
 
+/// The host's force calibration of the array (like pressing a force gauge on the real sensor): the
+/// streamed total pressure p of Eq. 1 per known normal force, measured on a grid of sub-taxel
+/// positions because p depends on where within its taxel the tip presses (load on the electrode
+/// gaps is lost: ±25 % across a cell for the 2 mm probe). force() interpolates the grid bilinearly
+/// at the measured COP's position within its taxel and inverts the monotone p(F) at that point.
+struct ForceTable {
+  static constexpr int kPhases = 9;  // grid over one 5 mm cell: phase (i − 4) · 0.625 mm
+  static constexpr double kPhaseStepMm = 0.625;
+  using PhaseGrid = std::array<double, static_cast<std::size_t>(kPhases * kPhases)>;  // [iy · kPhases + ix]
+  std::vector<double> forces_N;     // ascending, forces_N[0] = 0 (pressure 0)
+  std::vector<PhaseGrid> pressure;  // mean streamed pressure per force level (same length)
+
+  /// Normal force (N) for a streamed pressure at a COP (frame s, m); 0 for pressure ≤ 0; the end
+  /// segment extrapolates above the largest calibrated force.
+  [[nodiscard]] double force(double pressure, double cop_x_m, double cop_y_m) const;
+  /// The phase of a coordinate within its taxel cell, mm in [−2.5, 2.5].
+  [[nodiscard]] static double phaseMm(double coordinate_mm);
+};
+
 /// Set-up shared by every run of an experiment: the firmware calibration blob from the documented
-/// procedure (fwsim::calibrate) and the host's pressure → force table.
+/// procedure (fwsim::calibrate) and the host's force table, measured on the array once.
 struct FirmwareSensorSetup {
   FirmwareSensorOptions options;
   fw::Calibration calibration{};
-  std::vector<std::pair<double, double>> pressure_to_force;  // (mean pressure counts, N), ascending
+  ForceTable force_table;
   double setup_wall_s = 0.0;
-
-  /// Piecewise-linear, extrapolated with the end segments; 0 for pressure ≤ 0.
-  [[nodiscard]] double forceFromPressure(double pressure) const;
 };
 
 /// Runs the calibration procedure on a simulated array (slow: seconds). Cached per options by
 /// makeChannel().
 std::shared_ptr<const FirmwareSensorSetup> makeFirmwareSensorSetup(const FirmwareSensorOptions& options);
 
+/// A Transport without a thread: the bytes the rig's device writes are handed to the host's
+/// UsbStreamSession as they are produced (host time = simulated time). Commands go over the rig's
+/// bulk OUT and are answered within the same call (the rig polls the device synchronously).
+class LockstepUsbTransport final : public host::Transport {
+ public:
+  explicit LockstepUsbTransport(fwsim::FilRig& rig);
+  [[nodiscard]] std::string uri() const override { return "lockstep://fil-rig"; }
+  void start(host::TransportSink& sink) override;
+  void stop() noexcept override;
+  host::CommandReply command(const host::Command& command, std::chrono::milliseconds timeout) override;
+  host::DeviceInfo deviceInfo(std::chrono::milliseconds timeout) override;
+  [[nodiscard]] host::TransportCounters counters() const override { return counters_; }
+  /// The simulated host clock for the next bytes, ns.
+  void setNow(std::int64_t host_ns) { now_ns_ = host_ns; }
+
+ private:
+  fwsim::FilRig& rig_;
+  host::UsbStreamSession session_;
+  host::TransportCounters counters_{};
+  std::int64_t now_ns_ = 0;
+  bool started_ = false;
+};
+
 class FirmwareTactileChannel final : public TactileChannel {
  public:
   explicit FirmwareTactileChannel(std::shared_ptr<const FirmwareSensorSetup> setup);
+  ~FirmwareTactileChannel() override;
   void frame(double t_s, const ContactTruth& truth) override;
   control::TactileSample read(double t_s) override { return averager_.read(t_s); }
 
   [[nodiscard]] fwsim::FilRig& rig() { return *rig_; }
+  [[nodiscard]] const host::SensorClient& client() const { return *client_; }
   [[nodiscard]] std::uint64_t frames() const { return frames_; }
 
  private:
   std::shared_ptr<const FirmwareSensorSetup> setup_;
   std::unique_ptr<fwsim::FilRig> rig_;
+  LockstepUsbTransport* transport_ = nullptr;  // owned by client_
+  std::unique_ptr<host::SensorClient> client_;
   FrameAverager averager_;
   std::uint64_t frames_ = 0;
+  std::uint64_t seen_ = 0;  // feature samples consumed from the client
 };
 
 }  // namespace selftouch::sim
