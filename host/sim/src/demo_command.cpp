@@ -28,8 +28,9 @@ std::string reportMarkdown(const sim::ExperimentResult& r, bool plots) {
   std::string md = "# selftouch demo: continuous self-touch in the closed-loop simulation\n\n";
   md += "Scenario `" + r.scenario + "` (scenarios/" + r.scenario +
         ".ini); docs/experiments.md explains the experiments and the metrics. Simulated " +
-        std::to_string(r.sim_time_s) + " s in " + std::to_string(r.wall_time_s) + " s (" +
-        std::to_string(static_cast<int>(r.realtime_factor)) + "x real time).\n\n";
+        std::to_string(r.sim_time_s) + " s in " + std::to_string(r.cpu_time_s) + " s CPU (" +
+        std::to_string(static_cast<int>(r.realtime_factor)) + "x real time on one core; " +
+        std::to_string(r.wall_time_s) + " s wall).\n\n";
   md += "## Controllers compared (tracking phase)\n\n";
   md +=
       "| run | variant | model | COP rms (mm) | COP max (mm) | COP true rms (mm) | force rms (N) | no "
@@ -66,6 +67,15 @@ std::string reportMarkdown(const sim::ExperimentResult& r, bool plots) {
         c.nominal_rotation_error_deg, c.rotation_error_deg, c.fit_rms_before_mm, c.fit_rms_after_mm,
         c.heldout_rms_before_mm, c.heldout_rms_after_mm);
     md += buf;
+    if (c.continuous_n_pairs > 0) {
+      std::snprintf(buf, sizeof buf,
+                    "\nThe same fit on the %d pairs of the one continuous run `%s` (every direction in one "
+                    "contact held for minutes): %.3f mm, %.4f deg — the array drifts under a held contact "
+                    "(docs/calibration.md).\n",
+                    c.continuous_n_pairs, c.continuous_source.c_str(), c.continuous_translation_error_mm,
+                    c.continuous_rotation_error_deg);
+      md += buf;
+    }
   }
   if (plots) {
     md += "\n## Figures\n\n";
