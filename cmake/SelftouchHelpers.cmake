@@ -57,10 +57,11 @@ function(selftouch_project_target target)
   endif()
 endfunction()
 
-# selftouch_add_test(NAME SOURCES a.cpp b.cpp LIBS x y LABELS unit fil)
-# One GoogleTest executable, its tests registered with CTest individually.
+# selftouch_add_test(NAME SOURCES a.cpp b.cpp LIBS x y LABELS unit fil [TEST_PREFIX p.])
+# One GoogleTest executable, its tests registered with CTest individually (TEST_PREFIX tells apart
+# tests that several binaries share, e.g. tests/support's positive controls).
 function(selftouch_add_test name)
-  cmake_parse_arguments(T "RUN_SERIAL" "TIMEOUT" "SOURCES;LIBS;LABELS" ${ARGN})
+  cmake_parse_arguments(T "RUN_SERIAL" "TIMEOUT;TEST_PREFIX" "SOURCES;LIBS;LABELS" ${ARGN})
   add_executable(${name} ${T_SOURCES})
   target_link_libraries(${name} PRIVATE ${T_LIBS} GTest::gtest GTest::gmock GTest::gtest_main
                                         selftouch::warnings selftouch::sanitizers)
@@ -75,21 +76,29 @@ function(selftouch_add_test name)
   if(T_RUN_SERIAL)
     set(serial TRUE)  # timing-sensitive (real sockets, wall-clock loops): never beside other tests
   endif()
-  # LABELS last: gtest_discover_tests (CMake 3.25) flattens a list value, so only the first label of
-  # several arrives — the properties before it must not be shifted out of place.
+  # gtest_discover_tests (CMake 3.25) flattens a list value in PROPERTIES: escape the separators so
+  # every label of several arrives (and the properties after it stay in place).
+  string(REPLACE ";" "\\;" labels_escaped "${T_LABELS}")
   gtest_discover_tests(${name}
-    PROPERTIES TIMEOUT ${T_TIMEOUT} RUN_SERIAL ${serial} LABELS "${T_LABELS}"
+    TEST_PREFIX "${T_TEST_PREFIX}"
+    PROPERTIES TIMEOUT ${T_TIMEOUT} RUN_SERIAL ${serial} LABELS "${labels_escaped}"
     DISCOVERY_TIMEOUT 60)
 endfunction()
 
 # Benchmarks: every layer adds its Google Benchmark sources; one selftouch-bench binary holds them.
-function(selftouch_add_bench)
-  cmake_parse_arguments(B "" "" "SOURCES;LIBS" ${ARGN})
-  foreach(s ${B_SOURCES})
+# One binary collected from many directories: appends SOURCES (made absolute against the calling
+# directory) and LIBS to the global properties <collection>_SOURCES and <collection>_LIBS.
+function(_selftouch_collect collection)
+  cmake_parse_arguments(X "" "" "SOURCES;LIBS" ${ARGN})
+  foreach(s ${X_SOURCES})
     get_filename_component(abs ${s} ABSOLUTE)
-    set_property(GLOBAL APPEND PROPERTY SELFTOUCH_BENCH_SOURCES ${abs})
+    set_property(GLOBAL APPEND PROPERTY ${collection}_SOURCES ${abs})
   endforeach()
-  set_property(GLOBAL APPEND PROPERTY SELFTOUCH_BENCH_LIBS ${B_LIBS})
+  set_property(GLOBAL APPEND PROPERTY ${collection}_LIBS ${X_LIBS})
+endfunction()
+
+function(selftouch_add_bench)
+  _selftouch_collect(SELFTOUCH_BENCH ${ARGN})
 endfunction()
 
 function(selftouch_finalize_bench)
@@ -106,12 +115,7 @@ endfunction()
 # CLI subcommands: each layer adds the sources of its `selftouch <cmd>` subcommands; they register
 # themselves through selftouch/app/cli.hpp. One `selftouch` binary holds them all.
 function(selftouch_add_cli_command)
-  cmake_parse_arguments(C "" "" "SOURCES;LIBS" ${ARGN})
-  foreach(s ${C_SOURCES})
-    get_filename_component(abs ${s} ABSOLUTE)
-    set_property(GLOBAL APPEND PROPERTY SELFTOUCH_CLI_SOURCES ${abs})
-  endforeach()
-  set_property(GLOBAL APPEND PROPERTY SELFTOUCH_CLI_LIBS ${C_LIBS})
+  _selftouch_collect(SELFTOUCH_CLI ${ARGN})
 endfunction()
 
 function(selftouch_finalize_cli)

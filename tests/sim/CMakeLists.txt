@@ -4,10 +4,12 @@ selftouch_add_test(test_sim
   LABELS sim)
 target_compile_definitions(test_sim PRIVATE SELFTOUCH_SCENARIO_DIR="${CMAKE_SOURCE_DIR}/scenarios")
 # The closed loop in real time through the FRI simulator and the real FriClient over loopback UDP.
+# Label `slow`: wall-clock FRI timing at 250 Hz is not kept under ASan on a 2-core machine (measured:
+# 13 % late answers → the controller's quality safe stop), so tools/check runs it in host-release only.
 selftouch_add_test(test_sim_realtime
   SOURCES realtime_test.cpp
   LIBS selftouch::host_sim
-  LABELS fri
+  LABELS fri slow
   TIMEOUT 120
   RUN_SERIAL)
 target_compile_definitions(test_sim_realtime PRIVATE SELFTOUCH_SCENARIO_DIR="${CMAKE_SOURCE_DIR}/scenarios")

@@ -11,8 +11,8 @@
 
 #include "selftouch/host/error.hpp"
 #include "selftouch/sensor/recording.hpp"
-#include "selftouch/sensor/seqlock.hpp"
 #include "selftouch/transport/usb_stream.hpp"
+#include "selftouch/wire/byte_order.hpp"
 #include "selftouch/wire/crc.hpp"
 #include "selftouch/wire/usb_messages.hpp"
 
@@ -61,40 +61,6 @@ struct CollectingSink final : TransportSink {
   std::vector<LinkState> states;
   std::size_t captured = 0;
 };
-
-TEST(SeqlockTest, ReaderNeverSeesATornValue) {
-  struct Value {
-    std::uint64_t a, b, c, d, e;
-  };
-  Seqlock<Value> lock;
-  std::atomic<bool> started{false};
-  std::atomic<bool> done{false};
-  std::uint64_t torn = 0, reads = 0, reads_during_writes = 0;
-  std::thread reader([&] {
-    started = true;
-    do {
-      const Value v = lock.load();
-      ++reads;
-      if (!done) ++reads_during_writes;
-      if (v.a != v.b || v.b != v.c || v.c != v.d || v.d != v.e) ++torn;
-    } while (!done);
-  });
-  // The writer only starts once the reader runs (on a loaded machine the reader thread may
-  // otherwise be scheduled after all stores are done, and the test would check nothing).
-  while (!started) std::this_thread::yield();
-  for (std::uint64_t i = 1; i <= 200000; ++i) {
-    lock.store(Value{i, i, i, i, i});
-    if ((i & 1023u) == 0) std::this_thread::yield();  // let the reader interleave on one core too
-  }
-  done = true;
-  reader.join();
-  EXPECT_EQ(torn, 0u);
-  EXPECT_GT(reads_during_writes, 0u);
-  EXPECT_EQ(lock.version(), 200000u);
-  Value v{};
-  EXPECT_TRUE(lock.tryLoad(v));
-  EXPECT_EQ(v.e, 200000u);
-}
 
 TEST(UsbStreamSessionTest, DecodesFeaturesCountsGapsAndUnwrapsTime) {
   UsbStreamSession session("test://");
@@ -195,8 +161,7 @@ TEST(UsbStreamSessionTest, ForeignProtocolVersionIsAClearError) {
   v9[2] = 9;
   const std::size_t body = v9.size() - wire::kCrcSize;
   const std::uint32_t crc = wire::crc32c(std::span<const std::uint8_t>(v9.data(), body));
-  for (int i = 0; i < 4; ++i)
-    v9[body + static_cast<std::size_t>(i)] = static_cast<std::uint8_t>(crc >> (8 * i));
+  wire::putU32(&v9[body], crc);
   session.onBytes(v9, 0);
   EXPECT_TRUE(sink.features.empty());
   EXPECT_EQ(session.foreignVersion(), 9);
@@ -376,6 +341,9 @@ TEST(SensorClientTest, OpenNamesUnknownSchemesAndMissingFiles) {
   EXPECT_THROW((void)SensorClient::open("replay:///nonexistent/file.strec"), SystemError);
   EXPECT_THROW((void)SensorClient::open("usb://12:34"), DeviceError);
   EXPECT_THROW((void)SensorClient::open("replay://x.strec?speed=fast"), DeviceError);
+  EXPECT_THROW((void)SensorClient::open("replay://x.strec?speed=1&loop=1"), DeviceError);  // unknown option
+  EXPECT_THROW((void)SensorClient::open("sim://?seed=1&frames"), DeviceError);             // no value
+  EXPECT_THROW((void)SensorClient::open("sim://somewhere?seed=1"), DeviceError);           // no location
 }
 
 }  // namespace
