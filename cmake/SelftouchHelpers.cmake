@@ -57,7 +57,10 @@ function(selftouch_project_target target)
   endif()
 endfunction()
 
-# selftouch_add_test(NAME SOURCES a.cpp b.cpp LIBS x y LABELS unit fil [TEST_PREFIX p.])
+set(SELFTOUCH_HELPERS_DIR "${CMAKE_CURRENT_LIST_DIR}")
+
+# selftouch_add_test(NAME SOURCES a.cpp b.cpp LIBS x y LABELS unit fil [TEST_PREFIX p.] [TIMEOUT s]
+#                    [RUN_SERIAL])
 # One GoogleTest executable, its tests registered with CTest individually (TEST_PREFIX tells apart
 # tests that several binaries share, e.g. tests/support's positive controls).
 function(selftouch_add_test name)
@@ -76,13 +79,18 @@ function(selftouch_add_test name)
   if(T_RUN_SERIAL)
     set(serial TRUE)  # timing-sensitive (real sockets, wall-clock loops): never beside other tests
   endif()
-  # gtest_discover_tests (CMake 3.25) flattens a list value in PROPERTIES: escape the separators so
-  # every label of several arrives (and the properties after it stay in place).
-  string(REPLACE ";" "\\;" labels_escaped "${T_LABELS}")
   gtest_discover_tests(${name}
     TEST_PREFIX "${T_TEST_PREFIX}"
-    PROPERTIES TIMEOUT ${T_TIMEOUT} RUN_SERIAL ${serial} LABELS "${labels_escaped}"
+    PROPERTIES TIMEOUT ${T_TIMEOUT} RUN_SERIAL ${serial}
     DISCOVERY_TIMEOUT 60)
+  # Labels: gtest_discover_tests (CMake 3.25) flattens a list in PROPERTIES, so of several labels only
+  # the first would arrive (and the rest be read as property names). A CTest include file that runs
+  # after the discovered tests were added sets the whole list on each of them.
+  set(TESTS_FILE "${CMAKE_CURRENT_BINARY_DIR}/${name}[1]_tests.cmake")
+  set(LABELS "${T_LABELS}")
+  set(labels_file "${CMAKE_CURRENT_BINARY_DIR}/${name}_labels.cmake")
+  configure_file("${SELFTOUCH_HELPERS_DIR}/test_labels.cmake.in" "${labels_file}" @ONLY)
+  set_property(DIRECTORY APPEND PROPERTY TEST_INCLUDE_FILES "${labels_file}")
 endfunction()
 
 # Benchmarks: every layer adds its Google Benchmark sources; one selftouch-bench binary holds them.
