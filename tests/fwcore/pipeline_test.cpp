@@ -17,6 +17,15 @@ geometry::TaxelFrame filled(std::uint16_t v) {
   return f;
 }
 
+/// A baseline with `config`, tared on 32 frames reading 100 counts everywhere.
+Baseline taredAt100(const BaselineConfig& config) {
+  Baseline b;
+  b.configure(config);
+  b.requestTare();
+  for (int i = 0; i < 32; ++i) b.update(filled(100), false);
+  return b;
+}
+
 TEST(Baseline, TareAveragesThePowerOfTwoFrames) {
   Baseline b;
   b.requestTare();
@@ -30,10 +39,7 @@ TEST(Baseline, TareAveragesThePowerOfTwoFrames) {
 TEST(Baseline, TracksDriftOnlyWithoutContactAfterHoldoffWithBoundedSlew) {
   BaselineConfig c;
   c.holdoff_frames = 10;
-  Baseline b;
-  b.configure(c);
-  b.requestTare();
-  for (int i = 0; i < 32; ++i) b.update(filled(100), false);
+  Baseline b = taredAt100(c);
   // Contact: the baseline must not move at all, however long and large the contact is.
   for (int i = 0; i < 5000; ++i) b.update(filled(2000), true);
   EXPECT_EQ(b.counts(0), 100);
@@ -44,10 +50,7 @@ TEST(Baseline, TracksDriftOnlyWithoutContactAfterHoldoffWithBoundedSlew) {
   for (int i = 0; i < 256; ++i) b.update(filled(2000), false);
   EXPECT_EQ(b.q16(0), (100u << 16) + 256u * static_cast<std::uint32_t>(c.max_slew_q16));
   // A small drift is followed by the EMA (below the slew bound).
-  Baseline d;
-  d.configure(c);
-  d.requestTare();
-  for (int i = 0; i < 32; ++i) d.update(filled(100), false);
+  Baseline d = taredAt100(c);
   for (int i = 0; i < 20000; ++i) d.update(filled(102), false);
   EXPECT_EQ(d.counts(5), 102);
 }
@@ -75,10 +78,7 @@ TEST(Baseline, LoadedLinesAreTheRowsAndColumnsOfLoadedTaxelsWidenedByTheGuard) {
 TEST(Baseline, HeldContactFollowsTheCommonModeDriftAndIsNeverLearnt) {
   BaselineConfig c;
   c.holdoff_frames = 10;
-  Baseline b;
-  b.configure(c);
-  b.requestTare();
-  for (int i = 0; i < 32; ++i) b.update(filled(100), false);
+  Baseline b = taredAt100(c);
   // A contact on taxels (7..8, 7..8) held for 20 000 frames while the whole array drifts by +5
   // counts (the loaded taxels read 100 + drift + 1500).
   geometry::TaxelFrame cal{};
@@ -102,10 +102,7 @@ TEST(Baseline, HeldContactFollowsTheCommonModeDriftAndIsNeverLearnt) {
   // Without compensation (the old behaviour, and track_during_contact = false) nothing moves.
   BaselineConfig frozen = c;
   frozen.track_during_contact = false;
-  Baseline f;
-  f.configure(frozen);
-  f.requestTare();
-  for (int i = 0; i < 32; ++i) f.update(filled(100), false);
+  Baseline f = taredAt100(frozen);
   for (int i = 0; i < 1000; ++i) f.update(filled(150), lines);
   EXPECT_EQ(f.q16(0), 100u << 16);
   EXPECT_EQ(f.compensatedFrames(), 0u);
@@ -113,10 +110,7 @@ TEST(Baseline, HeldContactFollowsTheCommonModeDriftAndIsNeverLearnt) {
 
 TEST(Baseline, TooFewQuietTaxelsFreezeTheBaseline) {
   BaselineConfig c;
-  Baseline b;
-  b.configure(c);
-  b.requestTare();
-  for (int i = 0; i < 32; ++i) b.update(filled(100), false);
+  Baseline b = taredAt100(c);
   LoadedLines everywhere;
   everywhere.rows = 0xFFFF;
   everywhere.cols = 0x0FFF;  // 0 quiet taxels
