@@ -56,7 +56,7 @@ TEST(StateMachine, ApproachMovesTowardsThePalmUntilTheForceIsReached) {
   const Command cmd = h.run(c, 5);
   EXPECT_EQ(cmd.phase, Phase::kApproach);
   // The finger tip moves along −z of pc (into the palm) at the approach speed limit.
-  const Twist V_tip = shiftTwist(cmd.V_g_finger, Eigen::Vector3d::Zero(), cmd.X_g_fc.translation());
+  const Twist V_tip = shiftTwist(cmd.V_g_finger, cmd.X_g_fc.translation());
   const Eigen::Vector3d v_s = cmd.X_g_s.linear().transpose() * V_tip.head<3>();
   EXPECT_NEAR(v_s.z(), -h.config.approach_speed_m_s, 1e-12);
   EXPECT_NEAR(v_s.head<2>().norm(), 0.0, 1e-12);

@@ -69,6 +69,34 @@ TEST(ImpedanceArm, SubSteppingGivesTheSameTrajectory) {
   EXPECT_LT((a.q() - q_cmd).cwiseAbs().maxCoeff(), 0.02);
 }
 
+// step() keeps the transcendental factors of the last dt; a new dt or new parameters must be
+// picked up exactly as by an arm built with them from the same state.
+TEST(ImpedanceArm, NewStepSizeOrParametersTakeEffectAtOnce) {
+  const JointVector q_cmd = kStart + JointVector::Constant(0.1);
+  ImpedanceArm a(ArmModel::lwr4(), {}, kStart);
+  for (int k = 0; k < 50; ++k) ASSERT_TRUE(a.step(0.001, q_cmd, JointVector::Zero()));
+
+  ImpedanceParams stiff;
+  stiff.stiffness_Nm_per_rad.setConstant(3000.0);
+  stiff.damping_ratio.setConstant(1.5);  // overdamped: another branch of the closed-form solution
+  ImpedanceArm fresh(ArmModel::lwr4(), stiff);
+  fresh.reset(a.q(), a.qd());
+  a.setStiffness(stiff.stiffness_Nm_per_rad);
+  a.setDampingRatio(stiff.damping_ratio);
+  for (const double dt : {0.001, 0.0004, 0.0004, 0.002, 0.001}) {
+    ASSERT_TRUE(a.step(dt, q_cmd, JointVector::Zero()));
+    ASSERT_TRUE(fresh.step(dt, q_cmd, JointVector::Zero()));
+    EXPECT_EQ(a.q(), fresh.q()) << "dt " << dt;
+    EXPECT_EQ(a.qd(), fresh.qd()) << "dt " << dt;
+  }
+  // And the stiffer, overdamped arm is not the default one any more.
+  ImpedanceArm soft(ArmModel::lwr4());
+  soft.reset(fresh.q(), fresh.qd());
+  ASSERT_TRUE(soft.step(0.01, q_cmd, JointVector::Zero()));
+  ASSERT_TRUE(a.step(0.01, q_cmd, JointVector::Zero()));
+  EXPECT_GT((a.q() - soft.q()).cwiseAbs().maxCoeff(), 1e-6);
+}
+
 TEST(ImpedanceArm, StepResponseOvershootOfZeta07) {
   ImpedanceArm arm(ArmModel::lwr4(), {}, kStart);
   JointVector q_cmd = kStart;

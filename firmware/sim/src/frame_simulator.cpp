@@ -35,10 +35,19 @@ void seedState(std::uint64_t* s, std::uint64_t seed) {
   for (int i = 0; i < 4; ++i) s[i] = splitmix(seed);
 }
 
+// erf(x) rounds to exactly ±1.0 in double for |x| ≥ 6 (1 − erf(6) ≈ 2e-17 < ε/2).
+constexpr double kErfSaturated = 6.0;
+
+constexpr double kRoundingBias = 0x1p52;
+
 // Fraction of a unit 1-D Gaussian (σ) centred at 0 that falls on [centre − w/2, centre + w/2].
+// A band with both edges beyond 6·√2·σ on one side gets exactly 0.0 either way; returning it
+// without the two erf calls changes no bit and skips most of the array for a small probe.
 double bandFraction(double centre, double half_width, double inv_sqrt2_sigma) {
-  return 0.5 * (std::erf((centre + half_width) * inv_sqrt2_sigma) -
-                std::erf((centre - half_width) * inv_sqrt2_sigma));
+  const double hi = (centre + half_width) * inv_sqrt2_sigma;
+  const double lo = (centre - half_width) * inv_sqrt2_sigma;
+  if (lo >= kErfSaturated || hi <= -kErfSaturated) return 0.0;
+  return 0.5 * (std::erf(hi) - std::erf(lo));
 }
 
 }  // namespace
@@ -118,13 +127,18 @@ void FrameSimulator::renderPressure(const TaxelValues& pressure_kpa, double t_s,
   double col_sum[geometry::kCols] = {};
   const double span = params_.span_counts;
   const double p_half = params_.p_half_kpa;
-  for (int i = 0; i < geometry::kTaxels; ++i) {
-    const auto k = static_cast<std::size_t>(i);
-    const double p = pressure_kpa[k];
-    const double s = p > 0.0 ? gain_[k] * span * p / (p + p_half) : 0.0;
-    signal[i] = s;
-    row_sum[i / geometry::kCols] += s;
-    col_sum[i % geometry::kCols] += s;
+  for (int r = 0; r < geometry::kRows; ++r) {
+    double row_acc = 0.0;  // a register, not row_sum[r]: no store-to-load chain across the row
+    for (int c = 0; c < geometry::kCols; ++c) {
+      const int i = r * geometry::kCols + c;
+      const auto k = static_cast<std::size_t>(i);
+      const double p = pressure_kpa[k];
+      const double s = p > 0.0 ? gain_[k] * span * p / (p + p_half) : 0.0;
+      signal[i] = s;
+      row_acc += s;
+      col_sum[c] += s;
+    }
+    row_sum[r] = row_acc;
   }
   const double kr = params_.crosstalk_row;
   const double kc = params_.crosstalk_col;
@@ -134,7 +148,10 @@ void FrameSimulator::renderPressure(const TaxelValues& pressure_kpa, double t_s,
     const double s = signal[i];
     const double ghost = kr * (row_sum[i / geometry::kCols] - s) + kc * (col_sum[i % geometry::kCols] - s);
     double v = offset_[k] + drift_rate_[k] * t_s + s + ghost + sigma * gaussian();
-    v = std::clamp(std::nearbyint(v), 0.0, static_cast<double>(geometry::kAdcMax));
+    // Clamp, then round half to even: adding and subtracting 2^52 rounds a value in [0, 2^51) to
+    // an integer in the default rounding mode, exactly as std::nearbyint (which is a libm call).
+    v = std::clamp(v, 0.0, static_cast<double>(geometry::kAdcMax));
+    v = (v + kRoundingBias) - kRoundingBias;
     const auto counts = static_cast<std::uint16_t>(v);
     raw[k] = params_.inverted ? static_cast<std::uint16_t>(geometry::kAdcMax - counts) : counts;
   }

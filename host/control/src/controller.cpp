@@ -255,7 +255,7 @@ Command SelfTouchController::step(const State& s, Duration dt) {
 
   // To the finger base (nominal model), as the twist of the tip point, and DLS.
   const Eigen::Matrix3d R_fb_g = setup_.X_pb_fb.linear().transpose();
-  const Twist V_g_tip = shiftTwist(V_g, Eigen::Vector3d::Zero(), X_g_fc.translation());
+  const Twist V_g_tip = shiftTwist(V_g, X_g_fc.translation());
   Twist V_fb_tip;
   V_fb_tip.head<3>() = R_fb_g * V_g_tip.head<3>();
   V_fb_tip.tail<3>() = R_fb_g * V_g_tip.tail<3>();

@@ -1,52 +1,86 @@
 #include "selftouch/robot/impedance_arm.hpp"
 
 #include <cmath>
+#include <limits>
 
 namespace selftouch::robot {
 namespace {
 
 // Exact solution over dt of  x'' + 2σ x' + ω² x = 0  (x = q − q_eq) for ω² > 0, and of
 // v' = −c v + a for ω² = 0. Returns the new (x, v).
-void integrateJoint(double omega2, double sigma, double accel_free, double dt, double& x, double& v) {
+// The exact solution of one joint over dt, x = q − q_eq (or q when K = 0): every transcendental
+// factor depends only on (ω², σ, dt), so it is computed once per dt and parameter change and a
+// step is plain arithmetic (the same operations in the same order as a direct evaluation).
+ImpedanceArm::JointPropagator makePropagator(double omega2, double sigma, double dt) {
+  using Kind = ImpedanceArm::JointPropagator::Kind;
+  ImpedanceArm::JointPropagator p;
+  p.dt = dt;
+  p.sigma = sigma;
+  p.omega2 = omega2;
+  if (omega2 <= 0.0) {
+    p.c = 2.0 * sigma;
+    if (p.c > 1e-12) {
+      p.kind = Kind::kFreeDamped;
+      p.e = std::exp(-p.c * dt);
+    } else {
+      p.kind = Kind::kFree;
+    }
+    return p;
+  }
+  p.omega = std::sqrt(omega2);
+  const double zeta = sigma / p.omega;
+  p.e = std::exp(-sigma * dt);
+  if (zeta < 1.0 - 1e-6) {
+    p.kind = Kind::kUnderdamped;
+    p.wd = p.omega * std::sqrt(1.0 - zeta * zeta);
+    p.cos_wd_dt = std::cos(p.wd * dt);
+    p.sin_wd_dt = std::sin(p.wd * dt);
+  } else if (zeta <= 1.0 + 1e-6) {
+    p.kind = Kind::kCritical;
+  } else {
+    p.kind = Kind::kOverdamped;
+    const double root = std::sqrt(sigma * sigma - omega2);
+    p.r1 = -sigma + root;
+    p.r2 = -sigma - root;
+    p.e1 = std::exp(p.r1 * dt);
+    p.e2 = std::exp(p.r2 * dt);
+  }
+  return p;
+}
+
+void propagate(const ImpedanceArm::JointPropagator& p, double accel_free, double& x, double& v) {
+  using Kind = ImpedanceArm::JointPropagator::Kind;
   const double x0 = x;
   const double v0 = v;
-  if (omega2 <= 0.0) {
-    // No spring: first-order velocity dynamics with constant acceleration input accel_free.
-    const double c = 2.0 * sigma;
-    if (c > 1e-12) {
-      const double v_inf = accel_free / c;
-      const double e = std::exp(-c * dt);
-      v = v_inf + (v0 - v_inf) * e;
-      x = x0 + v_inf * dt + (v0 - v_inf) * (1.0 - e) / c;
-    } else {
+  const double dt = p.dt;
+  switch (p.kind) {
+    case Kind::kFreeDamped: {
+      const double v_inf = accel_free / p.c;
+      v = v_inf + (v0 - v_inf) * p.e;
+      x = x0 + v_inf * dt + (v0 - v_inf) * (1.0 - p.e) / p.c;
+      return;
+    }
+    case Kind::kFree:
       v = v0 + accel_free * dt;
       x = x0 + v0 * dt + 0.5 * accel_free * dt * dt;
+      return;
+    case Kind::kUnderdamped:
+      x = p.e * (x0 * p.cos_wd_dt + (v0 + p.sigma * x0) / p.wd * p.sin_wd_dt);
+      v = p.e * (v0 * p.cos_wd_dt - (p.sigma * v0 + p.omega2 * x0) / p.wd * p.sin_wd_dt);
+      return;
+    case Kind::kCritical: {
+      const double k = v0 + p.omega * x0;
+      x = (x0 + k * dt) * p.e;
+      v = (v0 - p.omega * k * dt) * p.e;
+      return;
     }
-    return;
-  }
-  const double omega = std::sqrt(omega2);
-  const double zeta = sigma / omega;
-  const double e = std::exp(-sigma * dt);
-  if (zeta < 1.0 - 1e-6) {
-    const double wd = omega * std::sqrt(1.0 - zeta * zeta);
-    const double c = std::cos(wd * dt);
-    const double s = std::sin(wd * dt);
-    x = e * (x0 * c + (v0 + sigma * x0) / wd * s);
-    v = e * (v0 * c - (sigma * v0 + omega2 * x0) / wd * s);
-  } else if (zeta <= 1.0 + 1e-6) {
-    const double k = v0 + omega * x0;
-    x = (x0 + k * dt) * e;
-    v = (v0 - omega * k * dt) * e;
-  } else {
-    const double root = std::sqrt(sigma * sigma - omega2);
-    const double r1 = -sigma + root;
-    const double r2 = -sigma - root;
-    const double a = (v0 - r2 * x0) / (r1 - r2);
-    const double b = x0 - a;
-    const double e1 = std::exp(r1 * dt);
-    const double e2 = std::exp(r2 * dt);
-    x = a * e1 + b * e2;
-    v = r1 * a * e1 + r2 * b * e2;
+    case Kind::kOverdamped: {
+      const double a = (v0 - p.r2 * x0) / (p.r1 - p.r2);
+      const double b = x0 - a;
+      x = a * p.e1 + b * p.e2;
+      v = p.r1 * a * p.e1 + p.r2 * b * p.e2;
+      return;
+    }
   }
 }
 
@@ -126,13 +160,19 @@ bool ImpedanceArm::step(double dt_s, const JointVector& q_cmd_rad, const JointVe
   q_cmd_ = q_cmd_rad;
   tau_ext_ = tau_ext_Nm;
   tau_add_ = tau_add_Nm;
+  if (!(dt_s == propagator_dt_s_)) {  // first step, a new dt or new parameters (NaN)
+    for (int j = 0; j < kNumJoints; ++j) {
+      const double K = params_.stiffness_Nm_per_rad(j);
+      const double M = params_.inertia_kgm2(j);
+      const double D = 2.0 * params_.damping_ratio(j) * std::sqrt(K * M);
+      propagators_[static_cast<std::size_t>(j)] = makePropagator(K / M, 0.5 * D / M, dt_s);
+    }
+    propagator_dt_s_ = dt_s;
+  }
   for (int j = 0; j < kNumJoints; ++j) {
     const double K = params_.stiffness_Nm_per_rad(j);
     const double M = params_.inertia_kgm2(j);
-    const double D = 2.0 * params_.damping_ratio(j) * std::sqrt(K * M);
     const double tau = tau_ext_(j) + tau_add_(j);
-    const double omega2 = K / M;
-    const double sigma = 0.5 * D / M;
     double x = 0.0;
     double q_eq = 0.0;
     if (K > 0.0) {
@@ -142,7 +182,7 @@ bool ImpedanceArm::step(double dt_s, const JointVector& q_cmd_rad, const JointVe
       x = q_(j);
     }
     double v = qd_(j);
-    integrateJoint(omega2, sigma, K > 0.0 ? 0.0 : tau / M, dt_s, x, v);
+    propagate(propagators_[static_cast<std::size_t>(j)], K > 0.0 ? 0.0 : tau / M, x, v);
     q_(j) = (K > 0.0) ? x + q_eq : x;
     qd_(j) = v;
     if (q_(j) > model_.qMax()(j) || q_(j) < model_.qMin()(j)) {
@@ -167,6 +207,7 @@ void ImpedanceArm::setStiffness(const JointVector& stiffness_Nm_per_rad) {
     const double k = stiffness_Nm_per_rad(j);
     if (std::isfinite(k) && k >= 0.0) params_.stiffness_Nm_per_rad(j) = k;
   }
+  propagator_dt_s_ = std::numeric_limits<double>::quiet_NaN();
 }
 
 void ImpedanceArm::setDampingRatio(const JointVector& damping_ratio) {
@@ -174,6 +215,7 @@ void ImpedanceArm::setDampingRatio(const JointVector& damping_ratio) {
     const double d = damping_ratio(j);
     if (std::isfinite(d) && d >= 0.0) params_.damping_ratio(j) = d;
   }
+  propagator_dt_s_ = std::numeric_limits<double>::quiet_NaN();
 }
 
 JointVector ImpedanceArm::dampingCoefficients() const {

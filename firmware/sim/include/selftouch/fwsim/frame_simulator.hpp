@@ -20,7 +20,8 @@
 //
 // Defaults stand for the paper's sensor (5 mm pitch, ~0.5 mm COP accuracy of the plain Eq. 1
 // centroid for a 2 mm probe, paper Fig. 2); they are NOT tuned to flatter the firmware.
-// Performance: no allocation per frame; ≈ 2 µs per frame on the development machine (bench/fwcore).
+// Performance: no allocation per frame; ≈ 2.5 µs per frame for one probe (BM_FrameSimulatorOneProbe,
+// docs/firmware.md).
 #pragma once
 
 #include <array>

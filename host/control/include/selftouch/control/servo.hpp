@@ -73,7 +73,7 @@ Twist feedForwardTwist(const Twist& V_g_palm, const Eigen::Isometry3d& X_g_pc);
 /// Flange twist [v_e; ω] in g (from J·q̇ with the flange as reference point) → spatial twist
 /// referenced at g's origin.
 inline Twist spatialFromPointTwist(const Twist& V_at_point, const Eigen::Vector3d& p_g_point) {
-  return shiftTwist(V_at_point, p_g_point, Eigen::Vector3d::Zero());
+  return shiftTwist(V_at_point, -p_g_point);  // reference point: p_g_point → origin
 }
 
 enum class Variant : std::uint8_t {

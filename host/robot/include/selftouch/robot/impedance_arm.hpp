@@ -14,7 +14,9 @@
 // F_base_tool = [f; τ], to joint torques τ_ext = J_base_toolᵀ·F evaluated at the start of the step.
 #pragma once
 
+#include <array>
 #include <cstdint>
+#include <limits>
 
 #include "selftouch/host/config.hpp"
 #include "selftouch/robot/arm_model.hpp"
@@ -78,6 +80,17 @@ class ImpedanceArm {
   [[nodiscard]] double time_s() const { return time_s_; }
   [[nodiscard]] std::uint64_t limitHits() const { return limit_hits_; }
 
+ /// The closed-form one-joint solution over one dt with its transcendental factors precomputed
+  /// (they depend only on the parameters and dt; step() rebuilds them when either changes).
+  struct JointPropagator {
+    enum class Kind : std::uint8_t { kFree, kFreeDamped, kUnderdamped, kCritical, kOverdamped };
+    Kind kind = Kind::kFree;
+    double dt = 0.0, sigma = 0.0, omega2 = 0.0, omega = 0.0;
+    double c = 0.0, e = 1.0;                                   // free: 2σ, e^(−2σ·dt); else e^(−σ·dt)
+    double wd = 0.0, cos_wd_dt = 1.0, sin_wd_dt = 0.0;        // underdamped
+    double r1 = 0.0, r2 = 0.0, e1 = 1.0, e2 = 1.0;             // overdamped
+  };
+
  private:
   ArmModel model_;
   ImpedanceParams params_;
@@ -89,6 +102,8 @@ class ImpedanceArm {
   JointVector tau_add_ = JointVector::Zero();
   double time_s_ = 0.0;
   std::uint64_t limit_hits_ = 0;
+  std::array<JointPropagator, kNumJoints> propagators_{};
+  double propagator_dt_s_ = std::numeric_limits<double>::quiet_NaN();  // NaN: rebuild on next step
 };
 
 }  // namespace selftouch::robot
