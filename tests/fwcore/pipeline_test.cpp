@@ -108,6 +108,43 @@ TEST(Baseline, HeldContactFollowsTheCommonModeDriftAndIsNeverLearnt) {
   EXPECT_EQ(f.compensatedFrames(), 0u);
 }
 
+// A common-mode drift that is not a whole number of Q16 units per frame per quiet taxel: the loaded
+// taxels must follow the quiet ones' mean exactly over a long hold, not lag by the truncation of the
+// mean every frame (1 Q16 unit per frame is 2.7 counts over 92 s at 1.9 kHz).
+TEST(Baseline, LoadedTaxelsFollowTheExactMeanOfTheQuietSteps) {
+  BaselineConfig c;
+  c.holdoff_frames = 10;
+  c.track_shift = 0;            // each quiet taxel steps by the whole difference in one frame
+  c.max_slew_q16 = 1 << 17;     // (one count = 65536 Q16 fits in the slew)
+  Baseline b = taredAt100(c);
+  LoadedLines lines;
+  lines.rows = 1u << 7;
+  lines.cols = 1u << 7;  // 15 × 15 = 225 quiet taxels
+  ASSERT_EQ(geometry::kRows - 1, 15);
+  // One quiet taxel per frame rises by one count, all others stay: the mean quiet step is
+  // 65536 / 225 = 291.27 Q16 per frame, the truncated mean 291.
+  const int n = 225 * 20;
+  geometry::TaxelFrame v = filled(100);
+  std::uint64_t quiet_total_q16 = 0;
+  for (int i = 0; i < n; ++i) {
+    const int k = i % 225;
+    const int r = k / 15 + (k / 15 >= 7 ? 1 : 0);
+    const int col = k % 15 + (k % 15 >= 7 ? 1 : 0);
+    const auto idx = static_cast<std::size_t>(geometry::taxelIndex(r, col));
+    v[idx] = static_cast<std::uint16_t>(v[idx] + 1);
+    const std::uint32_t before = b.q16(static_cast<int>(idx));
+    b.update(v, lines);
+    quiet_total_q16 += b.q16(static_cast<int>(idx)) - before;
+  }
+  ASSERT_EQ(b.compensatedFrames(), static_cast<std::uint32_t>(n));
+  // Every quiet taxel rose by 20 counts; the loaded ones by the same, to within one Q16 unit.
+  EXPECT_EQ(quiet_total_q16, 225ull * 20 * 65536);
+  const double loaded_rise = (static_cast<double>(b.q16(geometry::taxelIndex(7, 7))) - 100.0 * 65536) / 65536.0;
+  EXPECT_NEAR(loaded_rise, 20.0, 1.0 / 65536);
+  EXPECT_NEAR((static_cast<double>(b.q16(geometry::taxelIndex(7, 0))) - 100.0 * 65536) / 65536.0, 20.0,
+              1.0 / 65536);
+}
+
 TEST(Baseline, TooFewQuietTaxelsFreezeTheBaseline) {
   BaselineConfig c;
   Baseline b = taredAt100(c);

@@ -3,6 +3,7 @@
 // drifts by millimetres because of the base error; every safety trigger ends in a safe stop.
 #include <gtest/gtest.h>
 
+#include <atomic>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -204,13 +205,16 @@ TEST(CalibrationInTheLoop, PaperSessionsRecoverTheBaseTransform) {
   ExperimentOptions o;
   o.scenario = "paper";
   o.out_dir = ::testing::TempDir() + "/selftouch_calibration_in_the_loop";
-  o.only_runs = "calib_x,calib_y,calib_z,calib_ry,calib_rx";
+  // The five sessions are fitted; another session (composite_x, 20 s of x tracking) provides the
+  // held-out contacts.
+  o.only_runs = "calib_x,calib_y,calib_z,calib_ry,calib_rx,composite_x";
+  o.overrides = {"run.composite_x.collect_pairs=true"};
   o.log = false;
   const ExperimentResult r = runExperiment(o);
   ASSERT_TRUE(r.calibration.has_value());
   const CalibrationOutcome& c = *r.calibration;
   EXPECT_EQ(c.n_fit, 50);  // 10 per motion direction
-  EXPECT_GT(c.n_heldout, 200);
+  EXPECT_GT(c.n_heldout, 50);
   EXPECT_GT(c.nominal_translation_error_mm, 5.0);
   EXPECT_LE(c.translation_error_mm, 0.3);
   EXPECT_LE(c.rotation_error_deg, 0.03);
@@ -222,6 +226,33 @@ TEST(CalibrationInTheLoop, PaperSessionsRecoverTheBaseTransform) {
   ASSERT_EQ(set.pairs.size(), 50u);
   const calib::FitResult refit = calib::fitRigid(set.pairs);
   EXPECT_LT(calib::translationDistanceM(refit.X_pb_fb, c.X_pb_fb_calibrated), 1e-9);
+  std::filesystem::remove_all(o.out_dir);
+}
+
+// Ctrl-C (the stop flag) ends a lockstep run at its next control cycle; an interrupted experiment
+// reports ok = false and is not calibrated from its incomplete pair sets.
+TEST(StopFlag, EndsTheLockstepRunAndSkipsCalibration) {
+  const Scenario sc = loadScenario(host::Config::parse(kShortScenario, "<short>"));
+  ASSERT_FALSE(sc.runs.empty());
+  const std::atomic<bool> stop{true};
+  const RunResult r = runScenario(sc, sc.runs.front(), sc.X_pb_fb_nominal, &stop);
+  EXPECT_TRUE(r.metrics.interrupted);
+  EXPECT_FALSE(r.metrics.completed);
+  EXPECT_LT(r.metrics.sim_time_s, 0.01);
+  const std::atomic<bool> go{false};
+  const RunResult full = runScenario(sc, sc.runs.front(), sc.X_pb_fb_nominal, &go);
+  EXPECT_FALSE(full.metrics.interrupted);
+  EXPECT_GT(full.metrics.sim_time_s, 1.0);
+
+  ExperimentOptions o;
+  o.scenario = "paper";
+  o.out_dir = ::testing::TempDir() + "/selftouch_stop_flag";
+  o.only_runs = "calib_x";
+  o.log = false;
+  o.stop = &stop;
+  const ExperimentResult e = runExperiment(o);
+  EXPECT_FALSE(e.ok);
+  EXPECT_FALSE(e.calibration.has_value());
   std::filesystem::remove_all(o.out_dir);
 }
 

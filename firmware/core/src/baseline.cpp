@@ -6,6 +6,7 @@ namespace selftouch::fw {
 
 void Baseline::requestTare() {
   tare_sum_.fill(0);
+  common_remainder_ = 0;
   tare_remaining_ = static_cast<std::uint16_t>(1u << config_.tare_frames_log2);
 }
 
@@ -90,7 +91,7 @@ void Baseline::update(const geometry::TaxelFrame& v, const LoadedLines& loaded) 
   const std::int32_t quiet =
       (geometry::kRows - std::popcount(loaded.rows)) * (geometry::kCols - std::popcount(loaded.cols));
   std::int32_t sum = 0;
-  if (quiet < config_.min_quiet_taxels) return;  // nothing to estimate the common mode from
+  if (quiet < 1 || quiet < config_.min_quiet_taxels) return;  // nothing to estimate the common mode from
   for (int r = 0; r < geometry::kRows; ++r) {
     if ((loaded.rows >> r) & 1u) continue;
     for (int c = 0; c < geometry::kCols; ++c) {
@@ -101,7 +102,12 @@ void Baseline::update(const geometry::TaxelFrame& v, const LoadedLines& loaded) 
       sum += step;
     }
   }
-  const std::int32_t common = sum / quiet;  // |common| ≤ slew
+  // The mean step of the quiet taxels, |common| ≤ slew. The division's remainder is carried to the
+  // next frame, so over a held contact the loaded taxels move by exactly the quiet taxels' mean
+  // (within one Q16 unit) instead of lagging by the truncation every frame.
+  const std::int32_t total = sum + common_remainder_;
+  const std::int32_t common = total / quiet;
+  common_remainder_ = total - common * quiet;
   // Pass 2: every other taxel takes the common step.
   for (int r = 0; r < geometry::kRows; ++r) {
     for (int c = 0; c < geometry::kCols; ++c) {

@@ -205,17 +205,21 @@ bool ImpedanceArm::stepWithToolWrench(double dt_s, const JointVector& q_cmd_rad,
 void ImpedanceArm::setStiffness(const JointVector& stiffness_Nm_per_rad) {
   for (int j = 0; j < kNumJoints; ++j) {
     const double k = stiffness_Nm_per_rad(j);
-    if (std::isfinite(k) && k >= 0.0) params_.stiffness_Nm_per_rad(j) = k;
+    if (std::isfinite(k) && k >= 0.0 && k != params_.stiffness_Nm_per_rad(j)) {
+      params_.stiffness_Nm_per_rad(j) = k;
+      propagator_dt_s_ = std::numeric_limits<double>::quiet_NaN();  // FRI sends it every cycle
+    }
   }
-  propagator_dt_s_ = std::numeric_limits<double>::quiet_NaN();
 }
 
 void ImpedanceArm::setDampingRatio(const JointVector& damping_ratio) {
   for (int j = 0; j < kNumJoints; ++j) {
     const double d = damping_ratio(j);
-    if (std::isfinite(d) && d >= 0.0) params_.damping_ratio(j) = d;
+    if (std::isfinite(d) && d >= 0.0 && d != params_.damping_ratio(j)) {
+      params_.damping_ratio(j) = d;
+      propagator_dt_s_ = std::numeric_limits<double>::quiet_NaN();
+    }
   }
-  propagator_dt_s_ = std::numeric_limits<double>::quiet_NaN();
 }
 
 JointVector ImpedanceArm::dampingCoefficients() const {

@@ -1,6 +1,7 @@
 #include "selftouch/sim/calibration_step.hpp"
 
 #include <cmath>
+#include <limits>
 #include <cstdio>
 #include <numbers>
 
@@ -23,7 +24,7 @@ calib::CalibrationOptions options() {
 }  // namespace
 
 double contactRmsMm(const std::vector<calib::ContactPair>& pairs, const Eigen::Isometry3d& X) {
-  if (pairs.empty()) return 0.0;
+  if (pairs.empty()) return std::numeric_limits<double>::quiet_NaN();  // JSON null: nothing to evaluate
   double s = 0.0;
   for (const auto& p : pairs) s += (p.p_pb_contact_m - X * p.p_fb_contact_m).squaredNorm();
   return std::sqrt(s / static_cast<double>(pairs.size())) * 1e3;

@@ -59,6 +59,7 @@ ExperimentResult runExperiment(const ExperimentOptions& opt) {
   res.scenario = sc.name;
   res.out_dir = opt.out_dir;
   res.realtime = sc.realtime;
+  res.sensor_model = sc.sensor == SensorModel::kFirmware ? "firmware" : "ideal";
   const std::set<std::string> only = splitSet(opt.only_runs);
 
   auto record = [&](RunResult r) {
@@ -74,6 +75,11 @@ ExperimentResult runExperiment(const ExperimentOptions& opt) {
     res.runs.push_back(std::move(r));
   };
 
+  // Every run, the re-runs with the calibrated model included, goes through the scenario's mode.
+  auto runOne = [&](const RunSpec& run, const Eigen::Isometry3d& X_pb_fb_model) {
+    return sc.realtime ? runScenarioRealtime(sc, run, X_pb_fb_model, opt.stop)
+                       : runScenario(sc, run, X_pb_fb_model, opt.stop);
+  };
   std::vector<calib::ContactPair> fit_pairs;
   std::vector<calib::ContactPair> heldout_pairs;
   std::vector<calib::ContactPair> continuous_pairs;
@@ -84,24 +90,24 @@ ExperimentResult runExperiment(const ExperimentOptions& opt) {
       res.ok = false;  // interrupted: the remaining runs are skipped
       break;
     }
-    RunResult r = sc.realtime ? runScenarioRealtime(sc, run, sc.X_pb_fb_nominal, opt.stop)
-                              : runScenario(sc, run, sc.X_pb_fb_nominal);
-    if (r.realtime && r.realtime->interrupted) res.ok = false;
-    if (std::find(sc.calibration_sources.begin(), sc.calibration_sources.end(), run.name) !=
-        sc.calibration_sources.end()) {
+    RunResult r = runOne(run, sc.X_pb_fb_nominal);
+    if (r.metrics.interrupted) res.ok = false;
+    // Fit on the source runs' sampled pairs (pooled). Held out: the continuous samples of every
+    // other run, so no held-out contact comes from a session the fit has seen.
+    const bool source = std::find(sc.calibration_sources.begin(), sc.calibration_sources.end(), run.name) !=
+                        sc.calibration_sources.end();
+    if (source) {
       sources_ran = true;
-    }
-    // Fit on the source runs' sampled pairs (pooled); every continuous sample of any run is held out.
-    if (std::find(sc.calibration_sources.begin(), sc.calibration_sources.end(), run.name) !=
-        sc.calibration_sources.end()) {
       fit_pairs.insert(fit_pairs.end(), r.pairs.begin(), r.pairs.end());
+    } else {
+      heldout_pairs.insert(heldout_pairs.end(), r.heldout.begin(), r.heldout.end());
     }
     if (run.name == sc.continuous_source) continuous_pairs = r.pairs;
-    heldout_pairs.insert(heldout_pairs.end(), r.heldout.begin(), r.heldout.end());
     record(std::move(r));
   }
 
-  if (sc.calibrate && sources_ran) {  // calibrateBase names the problem if too few pairs came back
+  // An interrupted experiment is not calibrated (its pair sets are incomplete).
+  if (sc.calibrate && sources_ran && res.ok) {  // calibrateBase names the problem if too few pairs
     CalibrationOutcome cal = calibrateBase(sc, fit_pairs, heldout_pairs, continuous_pairs, opt.out_dir);
     for (const auto& name : sc.recalibrated_runs) {
       for (const auto& run : sc.runs) {
@@ -109,7 +115,7 @@ ExperimentResult runExperiment(const ExperimentOptions& opt) {
         RunSpec again = run;
         again.name = run.name + "_calibrated";
         again.collect_pairs = false;
-        RunResult r = runScenario(sc, again, cal.X_pb_fb_calibrated);
+        RunResult r = runOne(again, cal.X_pb_fb_calibrated);
         r.calibrated_model = true;
         record(std::move(r));
       }
@@ -237,6 +243,7 @@ std::string toJson(const ExperimentResult& res) {
   j.field("scenario", res.scenario);
   j.field("out_dir", res.out_dir);
   j.field("mode", res.realtime ? "realtime" : "lockstep");
+  j.field("sensor_model", res.sensor_model);
   j.field("realtime_factor", res.realtime_factor);
   j.field("sim_time_s", res.sim_time_s);
   j.field("wall_time_s", res.wall_time_s);
@@ -257,6 +264,7 @@ std::string toJson(const ExperimentResult& res) {
     j.field("contact_lost_s", m.contact_lost_s);
     j.field("track_samples", m.track_samples);
     j.field("completed", m.completed);
+    j.field("interrupted", m.interrupted);
     j.field("final_phase", control::toString(m.final_phase));
     j.field("stop_reason", control::toString(m.stop_reason));
     j.field("sim_time_s", m.sim_time_s);

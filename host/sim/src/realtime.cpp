@@ -132,6 +132,7 @@ RunResult runScenarioRealtime(const Scenario& sc, const RunSpec& run, const Eige
   const WorldConfig& wc = sc.world;
   const RunSetup prep = prepareRun(sc, run, X_pb_fb_model);
   control::SelfTouchController controller(prep.control, prep.config, prep.plan);
+  RunPairCollector pairs(sc, run, prep.plan);
   std::unique_ptr<TactileChannel> channel = makeChannel(sc);
   ContactModel contact(wc, ContactModel::Rate::kJointVelocities);
 
@@ -182,6 +183,7 @@ RunResult runScenarioRealtime(const Scenario& sc, const RunSpec& run, const Eige
     }
     if (stop != nullptr && stop->load(std::memory_order_relaxed)) {
       rep.interrupted = true;
+      result.metrics.interrupted = true;
       break;
     }
 
@@ -270,6 +272,7 @@ RunResult runScenarioRealtime(const Scenario& sc, const RunSpec& run, const Eige
     const Eigen::Vector3d p_g_tip =
         wc.X_pb_fb_true * finger_kin.X_base_flange * Eigen::Vector3d(0, 0, wc.stick_length_m);
     result.rows.push_back(makeLogRow(st, cmd, f.truth, X_g_s, p_g_tip));
+    pairs.observe(t, st, cmd);
     if (cmd.phase == control::Phase::kTrack && result.metrics.approach_time_s < 0.0) {
       result.metrics.approach_time_s = t;
     }
@@ -292,6 +295,8 @@ RunResult runScenarioRealtime(const Scenario& sc, const RunSpec& run, const Eige
   m.final_phase = controller.phase();
   m.stop_reason = controller.stopReason();
   m.completed = controller.phase() == control::Phase::kDone;
+  result.pairs = pairs.takePairs();
+  result.heldout = pairs.takeHeldout();
   summarizeRun(result, dt_ctrl);
   rep.wall_time_s = static_cast<double>(t_end - t_connect) * 1e-9;
   rep.palm = armReport("palm", rig.palm);

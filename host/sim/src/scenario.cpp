@@ -309,6 +309,42 @@ std::string phaseLabel(const RunSpec& run, const control::Plan& plan, int motion
 
 }  // namespace
 
+RunPairCollector::RunPairCollector(const Scenario& scenario, const RunSpec& run, const control::Plan& plan)
+    : scenario_(&scenario),
+      run_(&run),
+      plan_(&plan),
+      motion_window_(static_cast<std::size_t>(plan.trajectory.motionCount()), {-1.0, 0.0}),
+      sampler_(calib::PairSampler::Options{scenario.samples_per_direction, false, 1.0}),
+      heldout_(calib::PairSampler::Options{1, true, scenario.heldout_period_s}) {
+  for (int i = 0; i < plan.trajectory.size(); ++i) {
+    const auto& seg = plan.trajectory.segment(i);
+    if (seg.motion_index < 0 || seg.motion_index >= plan.trajectory.motionCount()) continue;
+    auto& w = motion_window_[static_cast<std::size_t>(seg.motion_index)];
+    if (w.first < 0.0) w.first = plan.trajectory.segmentStart(i);
+    w.second = plan.trajectory.segmentStart(i) + seg.duration_s - w.first;
+  }
+}
+
+void RunPairCollector::observe(double t_s, const control::State& st, const control::Command& cmd) {
+  if (!run_->collect_pairs || cmd.phase != control::Phase::kTrack || cmd.trajectory_time_s < 0.0 ||
+      cmd.motion_index < 0 || cmd.motion_index >= plan_->trajectory.motionCount()) {
+    return;
+  }
+  if (cmd.motion_index != motion_) {
+    motion_ = cmd.motion_index;
+    const auto& w = motion_window_[static_cast<std::size_t>(motion_)];
+    const std::string label = phaseLabel(*run_, *plan_, motion_);
+    const double start = t_s - (cmd.trajectory_time_s - w.first);
+    sampler_.beginPhase(label, start, w.second);
+    heldout_.beginPhase(label, start, w.second);
+  }
+  if (!st.tactile.contact) return;
+  const calib::ContactPair p =
+      makePair(*scenario_, t_s, st.palm.q_msr_rad, st.finger.q_msr_rad, st.tactile, std::string());
+  sampler_.offer(p);
+  heldout_.offer(p);
+}
+
 RunSetup prepareRun(const Scenario& sc, const RunSpec& run, const Eigen::Isometry3d& X_pb_fb_model) {
   const WorldConfig& wc = sc.world;
   // Initial pose: the palm at its start pose; the finger "manually positioned" (truth) just off
@@ -378,7 +414,8 @@ LogRow makeLogRow(const control::State& st, const control::Command& cmd, const C
   return row;
 }
 
-RunResult runScenario(const Scenario& sc, const RunSpec& run, const Eigen::Isometry3d& X_pb_fb_model) {
+RunResult runScenario(const Scenario& sc, const RunSpec& run, const Eigen::Isometry3d& X_pb_fb_model,
+                      const std::atomic<bool>* stop) {
   const WorldConfig& wc = sc.world;
   const RunSetup prep = prepareRun(sc, run, X_pb_fb_model);
   const Vector7d& q_palm0 = prep.q_palm0;
@@ -394,20 +431,7 @@ RunResult runScenario(const Scenario& sc, const RunSpec& run, const Eigen::Isome
   result.variant = run.variant;
   result.rows.reserve(static_cast<std::size_t>(run.max_time_s * sc.control_hz) + 16);
 
-  // Calibration pairs (calib::PairSampler): N per motion direction, evenly over its round trip, and
-  // a continuous held-out stream. Motion windows in trajectory time: (start, duration) per motion.
-  std::vector<std::pair<double, double>> motion_window(
-      static_cast<std::size_t>(plan.trajectory.motionCount()), {-1.0, 0.0});
-  for (int i = 0; i < plan.trajectory.size(); ++i) {
-    const auto& seg = plan.trajectory.segment(i);
-    if (seg.motion_index < 0 || seg.motion_index >= plan.trajectory.motionCount()) continue;
-    auto& w = motion_window[static_cast<std::size_t>(seg.motion_index)];
-    if (w.first < 0.0) w.first = plan.trajectory.segmentStart(i);
-    w.second = plan.trajectory.segmentStart(i) + seg.duration_s - w.first;
-  }
-  calib::PairSampler sampler(calib::PairSampler::Options{sc.samples_per_direction, false, 1.0});
-  calib::PairSampler heldout_sampler(calib::PairSampler::Options{1, true, sc.heldout_period_s});
-  int sampling_motion = -1;
+  RunPairCollector pairs(sc, run, plan);
 
   const double dt_ctrl = 1.0 / sc.control_hz;
   const double dt_frame = 1.0 / sc.frame_hz;
@@ -457,6 +481,10 @@ RunResult runScenario(const Scenario& sc, const RunSpec& run, const Eigen::Isome
       ++k_frame;
     }
     if (t_ctrl <= t) {
+      if (stop != nullptr && stop->load(std::memory_order_relaxed)) {
+        result.metrics.interrupted = true;
+        break;
+      }
       ++k_ctrl;
       control::State st;
       st.time_s = t;
@@ -484,24 +512,7 @@ RunResult runScenario(const Scenario& sc, const RunSpec& run, const Eigen::Isome
       if (cmd.phase == control::Phase::kTrack && result.metrics.approach_time_s < 0.0) {
         result.metrics.approach_time_s = t;
       }
-      // Calibration pairs.
-      if (run.collect_pairs && cmd.phase == control::Phase::kTrack && cmd.trajectory_time_s >= 0.0 &&
-          cmd.motion_index >= 0 && cmd.motion_index < plan.trajectory.motionCount()) {
-        if (cmd.motion_index != sampling_motion) {
-          sampling_motion = cmd.motion_index;
-          const auto& w = motion_window[static_cast<std::size_t>(sampling_motion)];
-          const std::string label = phaseLabel(run, plan, sampling_motion);
-          const double start = t - (cmd.trajectory_time_s - w.first);
-          sampler.beginPhase(label, start, w.second);
-          heldout_sampler.beginPhase(label, start, w.second);
-        }
-        if (st.tactile.contact) {
-          const calib::ContactPair p =
-              makePair(sc, t, st.palm.q_msr_rad, st.finger.q_msr_rad, st.tactile, std::string());
-          sampler.offer(p);
-          heldout_sampler.offer(p);
-        }
-      }
+      pairs.observe(t, st, cmd);
       if ((cmd.phase == control::Phase::kSafeStop || cmd.phase == control::Phase::kDone) &&
           last_phase != cmd.phase) {
         end_time = std::min(end_time, t + 0.2);  // watch the stop settle, then end the run
@@ -511,8 +522,8 @@ RunResult runScenario(const Scenario& sc, const RunSpec& run, const Eigen::Isome
   }
   const auto wall1 = std::chrono::steady_clock::now();
   const double cpu1 = threadCpuSeconds();
-  result.pairs = sampler.take();
-  result.heldout = heldout_sampler.take();
+  result.pairs = pairs.takePairs();
+  result.heldout = pairs.takeHeldout();
 
   RunMetrics& m = result.metrics;
   m.sim_time_s = t;

@@ -35,8 +35,18 @@ const ContactForces& ContactModel::update(const robot::ArmData& palm, const Vect
 
   forces_ = ContactForces{};
   forces_.truth.p_s_contact_m = p_s_centre.head<2>();
-  double rate = dt_s > 0.0 ? (depth - prev_penetration_m_) / dt_s : 0.0;
-  prev_penetration_m_ = depth;
+  // dt_s = 0 evaluates the current state (truth for the sensor, reports) without advancing the
+  // finite-difference history: the next physics step still sees the penetration rate of its own
+  // interval, so the foam damping acts on every sub-step.
+  if (!has_history_) {  // the first evaluation starts the history (no rate from an unknown past)
+    prev_penetration_m_ = depth;
+    has_history_ = true;
+  }
+  double rate = 0.0;
+  if (dt_s > 0.0) {
+    rate = (depth - prev_penetration_m_) / dt_s;
+    prev_penetration_m_ = depth;
+  }
   if (depth <= 0.0) return forces_;
 
   const FoamParams& foam = c.foam;

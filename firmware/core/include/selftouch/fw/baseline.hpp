@@ -94,6 +94,7 @@ class Baseline {
   std::uint16_t since_contact_ = 0;
   std::uint32_t tracked_frames_ = 0;
   std::uint32_t compensated_frames_ = 0;
+  std::int32_t common_remainder_ = 0;  // of the common-mode mean, Q16 × quiet taxels (< quiet)
   std::uint32_t generation_ = 0;
   bool valid_ = false;
 };

@@ -55,6 +55,7 @@ struct ExperimentResult {
   std::string scenario;
   std::string out_dir;
   bool realtime = false;
+  std::string sensor_model;     // "firmware" (the real sensing path) or "ideal"
   std::vector<RunResult> runs;  // rows dropped after the CSVs are written
   std::vector<std::string> csv_paths;
   double sim_time_s = 0.0;

@@ -10,6 +10,7 @@
 // the moving palm with one controller variant, and releases.
 #pragma once
 
+#include <atomic>
 #include <memory>
 #include <optional>
 #include <string>
@@ -117,6 +118,7 @@ struct RunMetrics {
   double cpu_time_s = 0.0;  // CPU time of the simulating thread
   ChannelStats sensor{};    // the sensing path over the whole run
   bool completed = false;  // reached kDone without a safe stop
+  bool interrupted = false;  // ended early by the stop flag (SIGINT)
   control::StopReason stop_reason = control::StopReason::kNone;
   control::Phase final_phase = control::Phase::kApproach;
   double approach_time_s = -1.0;  // time to reach the settled desired force
@@ -155,13 +157,37 @@ LogRow makeLogRow(const control::State& state, const control::Command& cmd, cons
 /// The run metrics over the rows' tracking phase (docs/experiments.md); dt_ctrl_s per row.
 void summarizeRun(RunResult& result, double dt_ctrl_s);
 
-/// Runs one run of the scenario with the given model of the base transform.
-RunResult runScenario(const Scenario& scenario, const RunSpec& run, const Eigen::Isometry3d& X_pb_fb_model);
+/// Runs one run of the scenario (lockstep) with the given model of the base transform. `stop`
+/// (optional, e.g. set by SIGINT) ends the run at the next control cycle (`metrics.interrupted`).
+RunResult runScenario(const Scenario& scenario, const RunSpec& run, const Eigen::Isometry3d& X_pb_fb_model,
+                      const std::atomic<bool>* stop = nullptr);
 
 /// The contact pair as seen by the nominal kinematics (set-up independent helper).
 calib::ContactPair makePair(const Scenario& scenario, double t_s, const control::Vector7d& q_palm,
                             const control::Vector7d& q_finger, const control::TactileSample& tactile,
                             std::string phase);
+
+/// The calibration pairs of one run (calib::PairSampler), the same for lockstep and real-time runs:
+/// `samples_per_direction` per motion direction, evenly over its round trip, and a continuous stream
+/// every `heldout_period_s` for evaluation. Only in the tracking phase, only in contact, only if the
+/// run collects pairs; each pair from the measured joint angles and the sensor's COP and force.
+class RunPairCollector {
+ public:
+  RunPairCollector(const Scenario& scenario, const RunSpec& run, const control::Plan& plan);
+  /// One control cycle: the controller's input and its command at time t_s.
+  void observe(double t_s, const control::State& state, const control::Command& cmd);
+  [[nodiscard]] std::vector<calib::ContactPair> takePairs() { return sampler_.take(); }
+  [[nodiscard]] std::vector<calib::ContactPair> takeHeldout() { return heldout_.take(); }
+
+ private:
+  const Scenario* scenario_;
+  const RunSpec* run_;
+  const control::Plan* plan_;
+  std::vector<std::pair<double, double>> motion_window_;  // (start, duration) in trajectory time
+  calib::PairSampler sampler_;
+  calib::PairSampler heldout_;
+  int motion_ = -1;
+};
 
 /// Writes a run's time series as CSV (atomically; docs/experiments.md lists the columns).
 void writeRunCsv(const std::string& path, const RunResult& run);

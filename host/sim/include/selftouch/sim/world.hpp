@@ -82,8 +82,9 @@ class ContactModel {
       : config_(&config), rate_(rate) {}
 
   /// palm / finger: the arms' kinematics (robot::computeKinematics at their true q) and joint
-  /// velocities. dt_s: time since the previous update, for the penetration rate (0: no damping
-  /// term this time). The WorldConfig passed to the constructor must outlive the model.
+  /// velocities. dt_s: time since the previous update that advanced the history, for the penetration
+  /// rate; 0 evaluates the current state without a damping term and leaves the history alone (so
+  /// the next step's rate spans its own interval). The WorldConfig passed to the constructor must outlive the model.
   const ContactForces& update(const robot::ArmData& palm, const Vector7d& qd_palm, const robot::ArmData& finger,
                               const Vector7d& qd_finger, double dt_s);
   [[nodiscard]] const ContactForces& last() const { return forces_; }
@@ -93,6 +94,7 @@ class ContactModel {
   Rate rate_;
   ContactForces forces_;
   double prev_penetration_m_ = 0.0;
+  bool has_history_ = false;
 };
 
 class World {
