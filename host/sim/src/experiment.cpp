@@ -31,10 +31,13 @@ std::set<std::string> splitSet(const std::string& s) {
 void logLine(const ExperimentOptions& opt, const RunResult& r) {
   if (!opt.log) return;
   const RunMetrics& m = r.metrics;
+  // Lockstep: per CPU second of the simulating thread; real time runs at wall-clock speed.
+  const bool wall = r.realtime.has_value();
+  const double spent = wall ? m.wall_time_s : m.cpu_time_s;
   std::fprintf(stderr,
-               "sim: %-24s %-11s %6.1f s sim in %6.3f s CPU (%5.0fx)  COP rms %.3f mm  F rms %.4f N  %s%s\n",
-               r.name.c_str(), control::toString(r.variant), m.sim_time_s, m.cpu_time_s,
-               m.cpu_time_s > 0 ? m.sim_time_s / m.cpu_time_s : 0.0, m.cop_rms_mm, m.force_rms_N,
+               "sim: %-24s %-11s %6.1f s sim in %6.3f s %s (%5.0fx)  COP rms %.3f mm  F rms %.4f N  %s%s\n",
+               r.name.c_str(), control::toString(r.variant), m.sim_time_s, spent, wall ? "wall" : "CPU",
+               spent > 0 ? m.sim_time_s / spent : 0.0, m.cop_rms_mm, m.force_rms_N,
                control::toString(m.final_phase),
                m.stop_reason == control::StopReason::kNone
                    ? ""
@@ -132,12 +135,20 @@ ExperimentResult runExperiment(const ExperimentOptions& opt) {
 std::string formatSummary(const ExperimentResult& res) {
   std::string out;
   char buf[512];
-  std::snprintf(
-      buf, sizeof buf,
-      "\nscenario %s: %.1f s simulated in %.2f s CPU (%.0fx real time on one core; %.2f s wall, %.0fx); "
-      "CSVs in %s\n\n",
-      res.scenario.c_str(), res.sim_time_s, res.cpu_time_s, res.realtime_factor, res.wall_time_s,
-      res.realtime_factor_wall, res.out_dir.c_str());
+  if (res.realtime) {
+    std::snprintf(buf, sizeof buf,
+                  "\nscenario %s (real time through the FRI simulator over UDP): %.1f s simulated in %.2f s "
+                  "wall (%.2fx); CSVs in %s\n\n",
+                  res.scenario.c_str(), res.sim_time_s, res.wall_time_s, res.realtime_factor_wall,
+                  res.out_dir.c_str());
+  } else {
+    std::snprintf(
+        buf, sizeof buf,
+        "\nscenario %s: %.1f s simulated in %.2f s CPU (%.0fx real time on one core; %.2f s wall, %.0fx); "
+        "CSVs in %s\n\n",
+        res.scenario.c_str(), res.sim_time_s, res.cpu_time_s, res.realtime_factor, res.wall_time_s,
+        res.realtime_factor_wall, res.out_dir.c_str());
+  }
   out += buf;
   std::snprintf(buf, sizeof buf, "%-24s %-11s %6s %10s %10s %10s %10s %10s  %s\n", "run", "variant", "model",
                 "COP rms", "COP max", "COP true", "F rms", "no contact", "end");

@@ -45,7 +45,6 @@ struct RealtimeReport {
   double control_compute_max_ms = 0.0; // contact + sensing + controller work in one tick
   std::uint64_t frames = 0;
   bool interrupted = false;  // stop requested from outside (SIGINT)
-  std::string error;         // an exception that ended the run (after the safe stop)
   FriArmReport palm;
   FriArmReport finger;
 };
