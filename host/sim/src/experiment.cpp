@@ -119,6 +119,7 @@ ExperimentResult runExperiment(const ExperimentOptions& opt) {
         again.name = run.name + "_calibrated";
         again.collect_pairs = false;
         RunResult r = runOne(again, cal.X_pb_fb_calibrated);
+        if (r.metrics.interrupted) res.ok = false;
         r.calibrated_model = true;
         record(std::move(r));
       }
