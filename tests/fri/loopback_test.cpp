@@ -182,11 +182,12 @@ void runSession(double period_s, double duration_s) {
 
 // 3 s at 1 kHz and 3 s at 250 Hz (3000 + 750 answered cycles) instead of the issue's 10 s each: the
 // same per-cycle assertions over fewer cycles, to keep the sanitizer suite fast on 2 shared cores.
-// FriTiming: the answer-timing bounds of the endpoint (issue 4: 10 s-class sessions at 250 Hz and
-// 1 kHz without late answers, 5 % loss survived). They measure the release build: the host-debug
-// test preset excludes them (CMakePresets.json), because at -O0 under ASan + UBSan the simulated
-// KRC and the client miss 1 ms deadlines by tens of milliseconds now and then on a 2-core machine.
-// Every functional FRI test (handshakes, guard, timeout, wrap, quality) runs in both builds.
+// FriTiming: the answer-timing bounds of the endpoint (issue 4: sessions at 250 Hz and 1 kHz
+// without late answers, 5 % loss survived). Like every test of this file (real UDP at up to 1 kHz,
+// where a stalled cycle changes the outcome), they run in the release build: the host-debug test
+// preset excludes them (CMakePresets.json), because at -O0 under ASan + UBSan the simulated KRC and
+// the client missed 1 ms deadlines by tens of milliseconds now and then even on an idle 2-core
+// machine. The codec, the guard and the fuzzed decoders (test_fri_codec) run in both builds.
 TEST(FriTiming, Session1kHzNoLateAnswers) { runSession(0.001, 3.0); }
 TEST(FriTiming, Session250HzNoLateAnswers) { runSession(0.004, 3.0); }
 
