@@ -229,9 +229,9 @@ TEST(CalibrationInTheLoop, PaperSessionsRecoverTheBaseTransform) {
   std::filesystem::remove_all(o.out_dir);
 }
 
-// Ctrl-C (the stop flag) ends a lockstep run at its next control cycle; an interrupted experiment
-// reports ok = false and is not calibrated from its incomplete pair sets.
-TEST(StopFlag, EndsTheLockstepRunAndSkipsCalibration) {
+// Ctrl-C (the stop flag) ends a lockstep run at its next control cycle; an experiment whose stop
+// flag is set runs nothing more, is not calibrated and reports ok = false.
+TEST(StopFlag, EndsTheLockstepRunAndTheExperiment) {
   const Scenario sc = loadScenario(host::Config::parse(kShortScenario, "<short>"));
   ASSERT_FALSE(sc.runs.empty());
   const std::atomic<bool> stop{true};
@@ -252,6 +252,7 @@ TEST(StopFlag, EndsTheLockstepRunAndSkipsCalibration) {
   o.stop = &stop;
   const ExperimentResult e = runExperiment(o);
   EXPECT_FALSE(e.ok);
+  EXPECT_TRUE(e.runs.empty());
   EXPECT_FALSE(e.calibration.has_value());
   std::filesystem::remove_all(o.out_dir);
 }

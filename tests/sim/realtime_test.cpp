@@ -88,7 +88,7 @@ TEST(Realtime, CompositeTracksThroughTheFriStack) {
   EXPECT_TRUE(touched);
   expectHealthyFri(r.realtime->palm);
   expectHealthyFri(r.realtime->finger);
-  EXPECT_FALSE(r.realtime->interrupted);
+  EXPECT_FALSE(r.metrics.interrupted);
   EXPECT_GT(r.realtime->frames, 0u);
 }
 

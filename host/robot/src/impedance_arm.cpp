@@ -7,10 +7,9 @@ namespace selftouch::robot {
 namespace {
 
 // Exact solution over dt of  x'' + 2σ x' + ω² x = 0  (x = q − q_eq) for ω² > 0, and of
-// v' = −c v + a for ω² = 0. Returns the new (x, v).
-// The exact solution of one joint over dt, x = q − q_eq (or q when K = 0): every transcendental
-// factor depends only on (ω², σ, dt), so it is computed once per dt and parameter change and a
-// step is plain arithmetic (the same operations in the same order as a direct evaluation).
+// v' = −c v + a for ω² = 0 (x = q). Every transcendental factor depends only on (ω², σ, dt), so
+// makePropagator() runs once per dt and parameter change and propagate() is plain arithmetic (the
+// same operations in the same order as a direct evaluation).
 ImpedanceArm::JointPropagator makePropagator(double omega2, double sigma, double dt) {
   using Kind = ImpedanceArm::JointPropagator::Kind;
   ImpedanceArm::JointPropagator p;

@@ -1,8 +1,8 @@
 #include "selftouch/sim/calibration_step.hpp"
 
 #include <cmath>
-#include <limits>
 #include <cstdio>
+#include <limits>
 #include <numbers>
 
 #include "selftouch/calib/rigid_fit.hpp"

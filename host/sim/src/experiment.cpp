@@ -239,7 +239,6 @@ void writeRealtime(host::JsonWriter& j, const RealtimeReport& r) {
   j.field("control_overruns", r.control_overruns);
   j.field("tick_compute_max_ms", r.control_compute_max_ms);
   j.field("frames", r.frames);
-  j.field("interrupted", r.interrupted);
   j.key("fri").beginObject();
   writeFriArm(j, r.palm);
   writeFriArm(j, r.finger);

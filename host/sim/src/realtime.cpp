@@ -182,7 +182,6 @@ RunResult runScenarioRealtime(const Scenario& sc, const RunSpec& run, const Eige
       next_tick = now + loop_ns;
     }
     if (stop != nullptr && stop->load(std::memory_order_relaxed)) {
-      rep.interrupted = true;
       result.metrics.interrupted = true;
       break;
     }

@@ -80,7 +80,7 @@ class ImpedanceArm {
   [[nodiscard]] double time_s() const { return time_s_; }
   [[nodiscard]] std::uint64_t limitHits() const { return limit_hits_; }
 
- /// The closed-form one-joint solution over one dt with its transcendental factors precomputed
+  /// The closed-form one-joint solution over one dt with its transcendental factors precomputed
   /// (they depend only on the parameters and dt; step() rebuilds them when either changes).
   struct JointPropagator {
     enum class Kind : std::uint8_t { kFree, kFreeDamped, kUnderdamped, kCritical, kOverdamped };

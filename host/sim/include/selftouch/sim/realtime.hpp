@@ -21,7 +21,7 @@
 namespace selftouch::sim {
 
 /// Runs one run in real time (scenario.realtime need not be set). `stop` (optional) ends the run
-/// early when it becomes true (e.g. from a SIGINT handler): the report says interrupted. Throws
+/// early when it becomes true (e.g. from a SIGINT handler): `metrics.interrupted`. Throws
 /// host::Error if an arm does not reach FRI command mode within 5 s, or what a socket throws — after
 /// the safe stop. Calibration pairs are collected as in lockstep (RunPairCollector).
 RunResult runScenarioRealtime(const Scenario& scenario, const RunSpec& run, const Eigen::Isometry3d& X_pb_fb_model,

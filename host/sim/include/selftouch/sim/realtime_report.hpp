@@ -44,7 +44,6 @@ struct RealtimeReport {
   std::uint64_t control_overruns = 0;  // control cycles more than one control period late
   double control_compute_max_ms = 0.0; // contact + sensing + controller work in one tick
   std::uint64_t frames = 0;
-  bool interrupted = false;  // stop requested from outside (SIGINT)
   FriArmReport palm;
   FriArmReport finger;
 };

@@ -84,7 +84,8 @@ class ContactModel {
   /// palm / finger: the arms' kinematics (robot::computeKinematics at their true q) and joint
   /// velocities. dt_s: time since the previous update that advanced the history, for the penetration
   /// rate; 0 evaluates the current state without a damping term and leaves the history alone (so
-  /// the next step's rate spans its own interval). The WorldConfig passed to the constructor must outlive the model.
+  /// the next step's rate spans its own interval). The WorldConfig passed to the constructor must
+  /// outlive the model.
   const ContactForces& update(const robot::ArmData& palm, const Vector7d& qd_palm, const robot::ArmData& finger,
                               const Vector7d& qd_finger, double dt_s);
   [[nodiscard]] const ContactForces& last() const { return forces_; }
